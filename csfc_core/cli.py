@@ -1,0 +1,289 @@
+"""The ``csfc`` command line (typer). Thin: parse, call the pipeline, print.
+
+Exit codes: 0 success; 2 invalid input (one ``error:`` line on stderr, no
+traceback unless ``--debug``); 1 internal error.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import tempfile
+import warnings
+from enum import Enum
+from pathlib import Path
+from typing import Iterator, Optional
+
+import typer
+from rich.console import Console
+
+from . import __version__
+from .errors import CsfcError, InputError
+from .interfaces import Progress
+
+# typer ships (or depends on) click; take its exception classes from typer
+# itself so either layout works.
+_click_exceptions = sys.modules[typer.BadParameter.__module__]
+UsageError = _click_exceptions.UsageError
+ExitExceptions = tuple({typer.Exit, getattr(_click_exceptions, "Exit", typer.Exit)})
+AbortExceptions = tuple({typer.Abort, getattr(_click_exceptions, "Abort", typer.Abort)})
+
+app = typer.Typer(
+    name="csfc",
+    help="Five-axis finishing tool paths: scallop-adapted curvilinear grids and space-filling curves.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+stdout = Console(highlight=False, soft_wrap=True)
+stderr = Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+# --------------------------------------------------------------------- helpers
+def _registry():
+    """The plugin registry; skipped plugins become one ``warning:`` line each."""
+    from .registry import PluginLoadWarning, default_registry
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PluginLoadWarning)
+        registry = default_registry()
+    for w in caught:
+        if issubclass(w.category, PluginLoadWarning):
+            stderr.print(f"warning: {w.message}", markup=False)
+    return registry
+
+
+@contextlib.contextmanager
+def _job_file(job: str) -> Iterator[Path]:
+    """A job file path; a built-in example's name is materialised in a temp folder."""
+    path = Path(job)
+    if path.exists() or path.suffix == ".toml" or "/" in job or "\\" in job:
+        yield path
+        return
+    registry = _registry()
+    if job not in registry.names("example"):
+        raise InputError("job file not found (and no built-in example has that name)", source=job)
+    example = registry.load("example", job)
+    with tempfile.TemporaryDirectory(prefix="csfc-example-") as tmp:
+        folder = Path(tmp)
+        (folder / f"{example.name}.toml").write_text(example.text)
+        for name, data in example.files.items():
+            (folder / name).write_bytes(data)
+        yield folder / f"{example.name}.toml"
+
+
+def _load(job_path: Path):
+    from .job import load_job
+
+    return load_job(job_path, _registry())
+
+
+@contextlib.contextmanager
+def progress_bar() -> Iterator[Progress]:
+    """A rich progress bar on a terminal; silent when stderr is piped."""
+    if not stderr.is_terminal:
+        yield lambda done, total, message="": None
+        return
+    from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeElapsedColumn
+
+    with RichProgress(
+        TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=stderr, transient=True
+    ) as bar:
+        task = bar.add_task("working", total=1.0)
+
+        def update(done: float, total: float, message: str = "") -> None:
+            bar.update(task, completed=done, total=max(total, 1e-12), description=message or "working")
+
+        yield update
+
+
+class Stage(str, Enum):
+    grid = "grid"
+    path = "path"
+    orient = "orient"
+    post = "post"
+
+
+# -------------------------------------------------------------------- commands
+def _version_callback(value: bool) -> None:
+    if value:
+        stdout.print(f"csfc {__version__}", markup=False)
+        raise typer.Exit()
+
+
+@app.callback()
+def root(
+    version: bool = typer.Option(False, "--version", is_eager=True, callback=_version_callback, help="Print the version."),
+) -> None:
+    """csfc: scallop-driven five-axis finishing paths. Add --debug to any command for tracebacks."""
+
+
+@app.command()
+def run(
+    job: str = typer.Argument(..., help="Job file (TOML), or the name of a built-in example."),
+    out: Path = typer.Option(..., "--out", help="Folder for the results (created if needed)."),
+    until: Optional[Stage] = typer.Option(None, "--until", help="Stop after this stage."),
+    no_verify: bool = typer.Option(False, "--no-verify", help="Skip virtual machining of the result."),
+) -> None:
+    """Run a job: grid, path, orientation, programs, verification."""
+    from .pipeline import run_job
+
+    with _job_file(job) as path:
+        loaded = _load(path)
+        with progress_bar() as progress:
+            result = run_job(loaded, _registry(), until=until.value if until else None, verify=not no_verify, progress=progress)
+    written = result.outputs.commit(out)
+    _summarise(result, written)
+
+
+@app.command()
+def grid(
+    job: str = typer.Argument(..., help="Job file (TOML), or the name of a built-in example."),
+    out: Path = typer.Option(..., "--out", help="Folder for grid.npz, grid.png and report.json."),
+) -> None:
+    """Make only the grid of a job (same as ``run --until grid``)."""
+    run(job=job, out=out, until=Stage.grid, no_verify=True)
+
+
+def _summarise(result, written: list[Path]) -> None:
+    report = result.report
+    if "grid" in report:
+        g = report["grid"]
+        nodes = g.get("nodes", "?")
+        worst = g.get("worst_ratio")
+        extra = f", worst W/T {worst:.3f}" if isinstance(worst, float) else ""
+        stdout.print(f"grid: {g['generator']}, {nodes} nodes{extra}", markup=False)
+    if "path" in report:
+        p = report["path"]
+        stdout.print(
+            f"path: {p['strategy']}, cutting length {p['cutting_length_mm']:.2f} mm, "
+            f"{p['turns']} turns, {p['retracts']} retracts",
+            markup=False,
+        )
+    for stage in report.get("stages_not_available", []):
+        stdout.print(f"note: stage '{stage}' is not available in this version; stopped before it", markup=False)
+    stdout.print(f"wrote {len(written)} files to {written[0].parent if written else '-'}", markup=False)
+
+
+@app.command()
+def compare(
+    job: str = typer.Argument("unimodal", help="Job file, or a built-in example name (default: unimodal)."),
+    out: Path = typer.Option(..., "--out", help="Folder for compare.json/.md/.csv and one folder per cell."),
+    grids: Optional[str] = typer.Option(None, "--grids", help="Comma-separated grid generators."),
+    strategies: Optional[str] = typer.Option(None, "--strategies", help="Comma-separated path strategies."),
+    processes: Optional[int] = typer.Option(None, "--processes", min=1, help="Parallel processes."),
+) -> None:
+    """Run a matrix of grid generators x path strategies and tabulate lengths (Table 1)."""
+    from .pipeline import _optional_core
+
+    compare_mod = _optional_core("compare", "csfc compare")
+    with _job_file(job) as path:
+        loaded = _load(path)
+        compare_mod.run_compare(
+            loaded,
+            _registry(),
+            out,
+            grids=grids.split(",") if grids else None,
+            strategies=strategies.split(",") if strategies else None,
+            processes=processes,
+            console=stdout,
+        )
+
+
+@app.command()
+def verify(
+    job: str = typer.Argument(..., help="Job file (TOML) the path was made for."),
+    cl: Path = typer.Argument(..., help="CL path (APT CLDATA, toolpath.cl) to verify."),
+) -> None:
+    """Machine a CL path virtually and report scallops, gouges and uncut area."""
+    from .pipeline import _optional_core
+
+    _optional_core("verify", "csfc verify (virtual machining)")
+
+
+@app.command()
+def plugins(as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table.")) -> None:
+    """List the installed plugins by kind."""
+    registry = _registry()
+    if as_json:
+        import json
+
+        sys.stdout.write(json.dumps(registry.as_json(), indent=2) + "\n")
+        return
+    from rich.table import Table
+
+    for kind in registry.as_json():
+        table = Table(title=f"{kind} plugins", title_justify="left", show_edge=False)
+        table.add_column("name")
+        table.add_column("description")
+        table.add_column("package (module)")
+        for r in registry.registrations(kind):
+            table.add_row(r.name, r.description, f"{r.package} ({r.module})")
+        if not registry.registrations(kind):
+            table.add_row("-", "none installed", "")
+        stdout.print(table)
+
+
+@app.command()
+def example(
+    name: Optional[str] = typer.Argument(None, help="Example to print (omit to list them)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Write the job (and its files) into this folder."),
+) -> None:
+    """List the built-in example jobs, or print one as TOML."""
+    registry = _registry()
+    if name is None:
+        for r in registry.registrations("example"):
+            stdout.print(f"{r.name:12s} {r.description}", markup=False)
+        return
+    if name not in registry.names("example"):
+        available = ", ".join(registry.names("example")) or "none"
+        raise InputError(f"no example named {name!r} (available: {available})", field="example")
+    ex = registry.load("example", name)
+    if out is None:
+        sys.stdout.write(ex.text)
+        return
+    from .output import OutputSet
+
+    files = OutputSet()
+    files.add(f"{ex.name}.toml", ex.text)
+    for fname, data in ex.files.items():
+        files.add(fname, data)
+    for p in files.commit(out):
+        stdout.print(f"wrote {p}", markup=False)
+
+
+# ------------------------------------------------------------------------ main
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``csfc`` command; returns the exit code."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in args
+    args = [a for a in args if a != "--debug"]
+    try:
+        result = app(args=args, prog_name="csfc", standalone_mode=False)
+        return int(result) if isinstance(result, int) else 0
+    except ExitExceptions as exc:
+        return exc.exit_code
+    except UsageError as exc:
+        if debug:
+            raise
+        stderr.print(f"error: {exc.format_message()}", markup=False)
+        return 2
+    except AbortExceptions:
+        stderr.print("error: aborted", markup=False)
+        return 130
+    except CsfcError as exc:
+        if debug:
+            raise
+        stderr.print(f"error: {exc}", markup=False)
+        return 2
+    except Exception as exc:  # a bug in csfc: say so, briefly
+        if debug:
+            raise
+        stderr.print(f"error: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)", markup=False)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

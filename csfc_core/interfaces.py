@@ -1,0 +1,253 @@
+"""The plugin interfaces: one small abstract class per plugin kind.
+
+csfc_core knows these interfaces and nothing else: every concrete surface,
+cutter, grid generator, path strategy, machine, postprocessor and verifier
+lives in a plugin package and is registered through the ``csfc.plugins``
+entry-point group (see :mod:`csfc_core.hookspecs`).
+
+Every plugin class has a ``name`` (what a job file writes), a one-line
+``description`` and an ``options`` :class:`~csfc_core.schema.Schema` that
+declares and validates the keys it reads from its job-file section.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .geometry import Surface
+from .model import Cutter, Grid, Machine, Toolpath
+from .schema import Schema
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .region import Region
+    from .strip import StripModel
+
+FloatArray = NDArray[np.float64]
+
+#: ``progress(done, total, message)``; a no-op when nobody watches.
+Progress = Callable[[float, float, str], None]
+
+
+def no_progress(done: float, total: float, message: str = "") -> None:
+    """A :data:`Progress` callback that ignores everything."""
+
+
+class Plugin(ABC):
+    """Common attributes of every plugin class."""
+
+    #: The name a job file uses to select the plugin.
+    name: ClassVar[str]
+    #: One line shown by ``csfc plugins``.
+    description: ClassVar[str]
+    #: Keys the plugin reads from its section (besides the selecting key).
+    options: ClassVar[Schema] = Schema()
+
+
+# ------------------------------------------------------------------ surfaces
+@dataclass(frozen=True)
+class LoadContext:
+    """Where a job came from: used to resolve files and name them in errors."""
+
+    source: str
+    base_dir: Path
+    section: str = "surface"
+
+
+class SurfaceLoader(Plugin):
+    """Builds a :class:`~csfc_core.geometry.Surface` from the ``[surface]`` options."""
+
+    @abstractmethod
+    def load(self, options: dict[str, Any], context: LoadContext) -> Surface:
+        """Return the surface; raise :class:`~csfc_core.errors.InputError` on bad input."""
+
+
+# ------------------------------------------------------------------- cutters
+class CutterModel(Plugin):
+    """The machining physics of one cutter shape (flat, ball, bull, ...).
+
+    A cutter model is built from the ``[cutter]`` options and answers the
+    questions every grid and path is judged by. All angles are radians, all
+    lengths millimetres, every method is vectorised over numpy arrays.
+    """
+
+    def __init__(self, cutter: Cutter):
+        self.cutter = cutter
+
+    @classmethod
+    @abstractmethod
+    def from_options(cls, options: dict[str, Any]) -> "CutterModel":
+        """Build the model from the validated ``[cutter]`` options."""
+
+    @abstractmethod
+    def strip_halfwidths(
+        self, kappa: FloatArray, scallop: float, lead: FloatArray, tilt: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Left and right machining-strip widths (mm) of one pass.
+
+        ``kappa`` is the signed normal curvature of the surface across the
+        feed (positive: concave, bending towards the tool), ``scallop`` the
+        allowed scallop height, ``lead``/``tilt`` the inclination and tilt.
+        """
+
+    @abstractmethod
+    def min_lead(self, k_max: FloatArray) -> FloatArray:
+        """Smallest gouge-free inclination for the largest concave curvature
+        ``k_max`` (NaN where no inclination avoids gouging)."""
+
+    @abstractmethod
+    def tool_pose(
+        self, cc: FloatArray, normal: FloatArray, feed: FloatArray, lead: FloatArray, tilt: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """(tip, axis): the CL point (lowest point on the tool axis) and the
+        unit tool axis (tip to spindle) for a CC point, normal and feed."""
+
+
+# --------------------------------------------------------------------- grids
+@dataclass
+class GridRequest:
+    """Everything a grid generator may use."""
+
+    surface: Surface
+    region: "Region"
+    strip: "StripModel"
+    options: dict[str, Any]
+    shape: tuple[int, int] | None = None
+    progress: Progress = no_progress
+    source: str = "job"
+
+
+class GridGenerator(Plugin):
+    """Makes a curvilinear grid of CC points over the region."""
+
+    @abstractmethod
+    def generate(self, request: GridRequest) -> Grid:
+        """Return the grid; its ``info`` dict carries the grid report."""
+
+
+# --------------------------------------------------------------------- paths
+@dataclass
+class PathRequest:
+    """Everything a path strategy may use."""
+
+    surface: Surface
+    region: "Region"
+    grid: Grid
+    strip: "StripModel"
+    options: dict[str, Any]
+    #: Largest allowed deviation of a straight segment from the surface (mm).
+    chord_tolerance: float = 0.01
+    progress: Progress = no_progress
+    source: str = "job"
+
+
+class PathStrategy(Plugin):
+    """Orders CC points (cells or nodes of a grid) into one tool path."""
+
+    @abstractmethod
+    def plan(self, request: PathRequest) -> Toolpath:
+        """Return the ordered tool path of CC points (orientation not yet set)."""
+
+
+# ------------------------------------------------------------------ machines
+class Kinematics(ABC):
+    """Inverse and forward kinematics of one configured machine.
+
+    Joint vectors are ``(X, Y, Z, R1, R2)`` in mm and degrees, with the rotary
+    letters given by ``machine.rotary``.
+    """
+
+    def __init__(self, machine: Machine):
+        self.machine = machine
+
+    @abstractmethod
+    def inverse(self, tips: FloatArray, axes: FloatArray, previous: FloatArray | None = None) -> FloatArray:
+        """Joints for tool tips and unit axes in part coordinates, shape (N, 5);
+        ``previous`` (5,) picks the solution branch nearest to it."""
+
+    @abstractmethod
+    def forward(self, joints: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(tips, axes) in part coordinates for joints of shape (N, 5)."""
+
+
+class MachineModel(Plugin):
+    """A machine model: builds :class:`Kinematics` from ``[machine]`` options."""
+
+    @abstractmethod
+    def build(self, options: dict[str, Any], context: LoadContext) -> Kinematics:
+        """Return the configured kinematics."""
+
+
+# -------------------------------------------------------------- postprocessors
+@dataclass
+class PostRequest:
+    """A CL path with everything a postprocessor may need."""
+
+    toolpath: Toolpath
+    cutter: Cutter
+    kinematics: Kinematics | None
+    post: dict[str, Any]
+    job_name: str = "csfc"
+
+
+class Postprocessor(Plugin):
+    """Writes a program (G-code, CLDATA, DXF...) for one controller dialect."""
+
+    #: File-name suffix of the program, e.g. ``".ngc"``.
+    extension: ClassVar[str]
+
+    @abstractmethod
+    def write(self, request: PostRequest) -> bytes:
+        """Return the whole program; raise InputError for unreachable poses."""
+
+
+# ----------------------------------------------------------------- verifiers
+@dataclass
+class VerifyRequest:
+    """A CL path to check against the design surface."""
+
+    surface: Surface
+    region: "Region"
+    cutter: Cutter
+    toolpath: Toolpath
+    scallop: float
+    options: dict[str, Any] = field(default_factory=dict)
+    progress: Progress = no_progress
+
+
+class Verifier(Plugin):
+    """Virtual machining: measures scallops, gouges and uncut area of a CL path."""
+
+    @abstractmethod
+    def verify(self, request: VerifyRequest) -> dict[str, Any]:
+        """Return the verification report (JSON-serialisable)."""
+
+
+# ------------------------------------------------------------------ examples
+@dataclass(frozen=True)
+class ExampleJob:
+    """A built-in job: ``text`` is the job TOML; ``files`` go beside it."""
+
+    name: str
+    description: str
+    text: str
+    files: dict[str, bytes] = field(default_factory=dict)
+
+
+#: The plugin kinds, the base class each registered object must be, and the
+#: hook that registers them. The order is the order of ``csfc plugins``.
+KINDS: dict[str, type] = {
+    "surface": SurfaceLoader,
+    "cutter": CutterModel,
+    "grid": GridGenerator,
+    "path": PathStrategy,
+    "machine": MachineModel,
+    "post": Postprocessor,
+    "verifier": Verifier,
+    "example": ExampleJob,
+}

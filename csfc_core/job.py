@@ -1,0 +1,342 @@
+"""Job files: the public input format of csfc (TOML), parsed and validated.
+
+A job names a surface, an optional region, a cutter, tolerances, and the
+plugins that make the grid, the path and the programs. Every error names the
+file, the field path and the reason (``job.toml: cutter.radius: must be > 0,
+got -3``); unknown keys and sections are errors with a did-you-mean hint.
+Sections that select a plugin (``[surface] kind``, ``[cutter] kind``,
+``[grid] generator``, ``[path] strategy``, ``[machine] model``) also accept the
+options that plugin declares, validated by the plugin's own schema.
+
+The reference of every key (type, default, unit) in the docs is generated
+from :data:`CORE_SECTIONS` and the plugins' schemas.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError, NotAvailableError
+from .registry import Registry
+from .schema import (
+    BOOLEAN,
+    INTEGER,
+    LOOP,
+    LOOPS,
+    NUMBER,
+    PATH,
+    POINT2,
+    REQUIRED,
+    STRING,
+    ListOf,
+    Option,
+    Schema,
+    _did_you_mean,
+)
+
+#: Largest job file accepted (bytes); a job is a few kB, inline loops included.
+MAX_JOB_BYTES = 8 * 1024 * 1024
+
+
+def _check_region(table: dict[str, Any]) -> None:
+    if table["dxf"] is not None and (table["outer"] is not None or table["holes"]):
+        raise InputError("give either dxf or outer/holes, not both", field="dxf")
+
+
+def _check_orientation(table: dict[str, Any]) -> None:
+    if table["lead"] >= 90 or table["lead"] < 0:
+        raise InputError(f"must be in [0, 90) degrees, got {table['lead']:g}", field="lead")
+
+
+@dataclass(frozen=True)
+class Section:
+    """A job-file section: its own keys and, if any, the key naming its plugin."""
+
+    name: str
+    doc: str
+    schema: Schema
+    plugin_key: str | None = None
+    plugin_kind: str | None = None
+    required: bool = False
+
+
+CORE_SECTIONS: dict[str, Section] = {
+    s.name: s
+    for s in [
+        Section(
+            "surface",
+            "The part surface S(u, v). `kind` selects the surface plugin; its options follow.",
+            Schema([Option("kind", STRING, "Surface plugin name, e.g. `expression`.", REQUIRED)]),
+            plugin_key="kind",
+            plugin_kind="surface",
+            required=True,
+        ),
+        Section(
+            "region",
+            "The part of the parametric domain to machine. Default: the whole domain "
+            "(or the trimming loops of a CAD face).",
+            Schema(
+                [
+                    Option("outer", LOOP, "Outer boundary: a loop of [u, v] points."),
+                    Option("holes", LOOPS, "Keep-out loops (pockets, islands) inside the outer loop.", []),
+                    Option("dxf", PATH, "A DXF file of closed loops in (u, v), instead of outer/holes."),
+                    Option(
+                        "corners",
+                        ListOf(POINT2, length=4),
+                        "Four points of the outer loop where boundary-conforming grids put their corners "
+                        "(default: the four sharpest turns).",
+                    ),
+                ],
+                check=_check_region,
+            ),
+        ),
+        Section(
+            "cutter",
+            "The milling cutter. `kind` selects the cutter plugin (flat, ball, bull...).",
+            Schema([Option("kind", STRING, "Cutter plugin name: `flat`, `ball` or `bull`.", REQUIRED)]),
+            plugin_key="kind",
+            plugin_kind="cutter",
+            required=True,
+        ),
+        Section(
+            "tolerance",
+            "Machining tolerances.",
+            Schema(
+                [
+                    Option("scallop", NUMBER, "Largest allowed scallop height h.", REQUIRED, unit="mm", gt=0),
+                    Option(
+                        "chord",
+                        NUMBER,
+                        "Largest deviation of a straight tool move from the surface (default: scallop / 10).",
+                        unit="mm",
+                        gt=0,
+                    ),
+                    Option(
+                        "kinematic",
+                        NUMBER,
+                        "Largest deviation of the real tool-tip path from the straight CL segment "
+                        "when the controller interpolates joints (default: the scallop tolerance).",
+                        unit="mm",
+                        gt=0,
+                    ),
+                ]
+            ),
+            required=True,
+        ),
+        Section(
+            "orientation",
+            "Tool orientation relative to the local feed direction and surface normal.",
+            Schema(
+                [
+                    Option(
+                        "lead",
+                        NUMBER,
+                        "Default inclination (lead) angle lambda0 about the cross-feed axis. The tool leans "
+                        "at max(lead, lambda_min) where lambda_min avoids gouging; the paper recommends a "
+                        "small non-zero lead.",
+                        1.0,
+                        unit="deg",
+                    ),
+                    Option("tilt", NUMBER, "Tilt angle omega about the surface normal.", 0.0, unit="deg", gt=-90, lt=90),
+                    Option(
+                        "fixed_lead",
+                        BOOLEAN,
+                        "Use `lead` exactly everywhere (an error where it would gouge) instead of max(lead, lambda_min).",
+                        False,
+                    ),
+                ],
+                check=_check_orientation,
+            ),
+        ),
+        Section(
+            "grid",
+            "The curvilinear grid of cutter-contact points. `generator` selects the grid plugin.",
+            Schema(
+                [
+                    Option("generator", STRING, "Grid plugin name: `iso-parametric`, `winslow` or `harmonic`.", "harmonic"),
+                    Option(
+                        "shape",
+                        ListOf(INTEGER, length=2),
+                        "Fix the node count [n_u, n_v] (no adaptation of the count).",
+                        ge=2,
+                    ),
+                ]
+            ),
+            plugin_key="generator",
+            plugin_kind="grid",
+        ),
+        Section(
+            "path",
+            "The tool-path strategy. `strategy` selects the path plugin.",
+            Schema([Option("strategy", STRING, "Path plugin name, e.g. `csfc` or `zigzag`.", "csfc")]),
+            plugin_key="strategy",
+            plugin_kind="path",
+        ),
+        Section(
+            "machine",
+            "The five-axis machine. `model` selects a machine plugin (or a machine TOML file).",
+            Schema([Option("model", STRING, "Machine model name.", "xyzac-trt")]),
+            plugin_key="model",
+            plugin_kind="machine",
+        ),
+        Section(
+            "post",
+            "Programs to write and the process data they carry.",
+            Schema(
+                [
+                    Option("formats", ListOf(STRING), "Postprocessor names, one program each.", ["linuxcnc"]),
+                    Option("feed", NUMBER, "Cutting feed rate.", 1000.0, unit="mm/min", gt=0),
+                    Option("plunge_feed", NUMBER, "Feed rate of plunge and retract moves.", 300.0, unit="mm/min", gt=0),
+                    Option("spindle", NUMBER, "Spindle speed.", 12000.0, unit="rpm", gt=0),
+                    Option("safe_height", NUMBER, "Clearance above the highest point of the part.", 10.0, unit="mm", gt=0),
+                    Option("tool_number", INTEGER, "Tool number for the tool change.", 1, ge=0),
+                    Option("program_number", INTEGER, "Program number (Fanuc O-word, Heidenhain name).", 1000, ge=0),
+                ]
+            ),
+        ),
+        Section(
+            "output",
+            "What `csfc run` writes besides the tool path.",
+            Schema(
+                [
+                    Option("name", STRING, "Base name of the written programs (default: the job file's stem)."),
+                    Option("plots", BOOLEAN, "Write PNG plots of the grid and the path.", True),
+                ]
+            ),
+        ),
+        Section(
+            "compare",
+            "The matrix `csfc compare` runs: every grid generator with every path strategy.",
+            Schema(
+                [
+                    Option("grids", ListOf(STRING, min_length=1), "Grid generators (default: all installed)."),
+                    Option("strategies", ListOf(STRING, min_length=1), "Path strategies (default: all installed)."),
+                    Option("processes", INTEGER, "Cells run in parallel processes (1: in this process).", 2, ge=1),
+                ]
+            ),
+        ),
+    ]
+}
+
+
+@dataclass
+class Job:
+    """A validated job: one dict of converted options per section."""
+
+    source: str
+    base_dir: Path
+    name: str
+    sections: dict[str, dict[str, Any]]
+    raw: dict[str, Any] = field(repr=False, default_factory=dict)
+
+    def __getitem__(self, section: str) -> dict[str, Any]:
+        return self.sections[section]
+
+    def plugin_name(self, section: str) -> str:
+        key = CORE_SECTIONS[section].plugin_key
+        assert key is not None
+        return self.sections[section][key]
+
+    def plugin_options(self, section: str) -> dict[str, Any]:
+        """The section's options without the core keys (what the plugin reads)."""
+        core = set(CORE_SECTIONS[section].schema.names())
+        return {k: v for k, v in self.sections[section].items() if k not in core}
+
+    def with_overrides(self, registry: Registry, **sections: dict[str, Any]) -> "Job":
+        """A new job with some sections' raw keys replaced (for compare/sweeps)."""
+        raw = {k: dict(v) if isinstance(v, dict) else v for k, v in self.raw.items()}
+        for name, values in sections.items():
+            raw.setdefault(name, {}).update(values)
+        return validate_job(raw, source=self.source, base_dir=self.base_dir, registry=registry, name=self.name)
+
+    @property
+    def scallop(self) -> float:
+        return self.sections["tolerance"]["scallop"]
+
+    @property
+    def chord_tolerance(self) -> float:
+        chord = self.sections["tolerance"]["chord"]
+        return chord if chord is not None else self.scallop / 10.0
+
+
+def load_job(path: str | Path, registry: Registry) -> Job:
+    """Read and validate a job file; errors name ``path`` as the user wrote it."""
+    source = str(path)
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError("job file not found", source=source) from None
+    except IsADirectoryError:
+        raise InputError("is a folder, not a job file", source=source) from None
+    except OSError as exc:
+        raise InputError(f"cannot read job file: {exc.strerror}", source=source) from None
+    return load_job_text(data, source=source, base_dir=p.resolve().parent, registry=registry, name=p.stem)
+
+
+def load_job_text(data: bytes | str, *, source: str, base_dir: Path, registry: Registry, name: str = "job") -> Job:
+    """Parse and validate job TOML given as text or bytes."""
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    if len(data) > MAX_JOB_BYTES:
+        raise InputError(f"job file is larger than {MAX_JOB_BYTES // (1024 * 1024)} MiB", source=source)
+    try:
+        raw = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise InputError("is not UTF-8 text", source=source) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"invalid TOML: {exc}", source=source) from None
+    return validate_job(raw, source=source, base_dir=base_dir, registry=registry, name=name)
+
+
+def validate_job(raw: dict[str, Any], *, source: str, base_dir: Path, registry: Registry, name: str = "job") -> Job:
+    """Validate parsed TOML against the core sections and the plugins' schemas."""
+    for key, value in raw.items():
+        if key not in CORE_SECTIONS:
+            hint = _did_you_mean(key, CORE_SECTIONS)
+            raise InputError(f"unknown section{hint}", source=source, field=key)
+        if not isinstance(value, dict):
+            raise InputError(f"must be a table ([{key}]), got {type(value).__name__}", source=source, field=key)
+    sections: dict[str, dict[str, Any]] = {}
+    for section in CORE_SECTIONS.values():
+        table = raw.get(section.name)
+        if table is None:
+            if section.required:
+                raise InputError(f"section [{section.name}] is required", source=source, field=section.name)
+            table = {}
+        sections[section.name] = _validate_section(section, table, source, base_dir, registry, present=section.name in raw)
+    output = sections["output"]
+    job_name = output["name"] or name
+    return Job(source=source, base_dir=base_dir, name=job_name, sections=sections, raw=raw)
+
+
+def _validate_section(
+    section: Section, table: dict[str, Any], source: str, base_dir: Path, registry: Registry, *, present: bool
+) -> dict[str, Any]:
+    schema = section.schema
+    if section.plugin_key is not None and section.plugin_kind is not None:
+        selector = schema.validate(
+            {k: v for k, v in table.items() if k == section.plugin_key},
+            source=source,
+            section=section.name,
+        )[section.plugin_key]
+        plugin_cls = _plugin_or_none(section, selector, registry, source, explicit=present)
+        if plugin_cls is not None and section.plugin_kind != "example":
+            schema = schema + plugin_cls.options
+    return schema.validate(table, source=source, section=section.name, base_dir=base_dir)
+
+
+def _plugin_or_none(section: Section, name: str, registry: Registry, source: str, *, explicit: bool) -> Any:
+    """The plugin class a section selects; None when the section is absent and
+    no such plugin is installed (its stage will say so if it is reached)."""
+    assert section.plugin_kind is not None
+    try:
+        return registry.load(section.plugin_kind, name)
+    except NotAvailableError as exc:
+        if not explicit:
+            return None
+        hint = _did_you_mean(name, registry.names(section.plugin_kind))
+        raise InputError(exc.reason + hint, source=source, field=f"{section.name}.{section.plugin_key}") from None

@@ -1,0 +1,108 @@
+"""Writing results: all-or-nothing, atomically, byte-for-byte reproducibly.
+
+A run collects its files in an :class:`OutputSet` and commits them only once
+every stage has succeeded, so a failed run leaves no partial files. Each file
+is written to a temporary file in the same folder and renamed over the
+target, so a good file is never replaced by a broken one.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file and ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def json_bytes(obj: Any) -> bytes:
+    """Deterministic, human-readable JSON (sorted keys, numpy types converted)."""
+
+    def default(o: Any) -> Any:
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        if isinstance(o, Path):
+            return o.as_posix()
+        raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+    return (json.dumps(obj, indent=2, sort_keys=True, default=default, allow_nan=True) + "\n").encode()
+
+
+def npz_bytes(**arrays: np.ndarray) -> bytes:
+    """A compressed ``.npz`` archive with fixed member timestamps (reproducible)."""
+    import zipfile
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(arrays):
+            member = io.BytesIO()
+            np.lib.format.write_array(member, np.asarray(arrays[name]), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            zf.writestr(info, member.getvalue())
+    return buf.getvalue()
+
+
+class OutputSet:
+    """Files of one run, held in memory until :meth:`commit`.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> out = OutputSet()
+    >>> out.add("a.txt", b"hello")
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> [p.name for p in out.commit(d)]
+    ['a.txt']
+    """
+
+    def __init__(self) -> None:
+        self.files: dict[str, bytes] = {}
+
+    def add(self, name: str, data: bytes | str) -> None:
+        if isinstance(data, str):
+            data = data.encode()
+        if name in self.files:
+            raise ValueError(f"output {name!r} written twice")
+        self.files[name] = data
+
+    def add_json(self, name: str, obj: Any) -> None:
+        self.add(name, json_bytes(obj))
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.files
+
+    def commit(self, folder: Path) -> list[Path]:
+        """Write every file into ``folder`` (created if needed); return the paths."""
+        folder = Path(folder)
+        written = []
+        for name in sorted(self.files):
+            path = folder / name
+            write_atomic(path, self.files[name])
+            written.append(path)
+        return written

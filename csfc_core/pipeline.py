@@ -1,0 +1,225 @@
+"""The stages of a job, in order: surface, region, strip model, grid, path, ...
+
+Each function takes what the previous stages produced and returns a value;
+:func:`run_job` strings them together and collects the files to write. The
+stages only know the plugin interfaces: which surface, cutter, generator and
+strategy run is decided by the job and the registry.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import NotAvailableError
+from .geometry import Surface
+from .interfaces import CutterModel, GridRequest, LoadContext, PathRequest, Progress, no_progress
+from .job import Job
+from .model import Grid, Toolpath
+from .output import OutputSet, npz_bytes
+from .region import Region
+from .registry import Registry
+
+#: Stages a run can stop after (``csfc run --until``), in order.
+STAGES = ("grid", "path", "orient", "post")
+
+
+def _optional_core(module: str, what: str) -> Any:
+    """Import a core module that a later release provides, or say clearly that it is missing."""
+    try:
+        return importlib.import_module(f"csfc_core.{module}")
+    except ModuleNotFoundError as exc:
+        if exc.name != f"csfc_core.{module}":
+            raise
+        raise NotAvailableError(f"{what} is not available in this version of csfc") from None
+
+
+# ------------------------------------------------------------------ builders
+def build_surface(job: Job, registry: Registry) -> Surface:
+    loader = registry.load("surface", job.plugin_name("surface"))()
+    context = LoadContext(source=job.source, base_dir=job.base_dir)
+    return loader.load(job.plugin_options("surface"), context)
+
+
+def build_region(job: Job, surface: Surface) -> Region:
+    """The region of the job: inline loops, a DXF file, the CAD face's trims, or the domain."""
+    section = job["region"]
+    if section["dxf"] is not None:
+        region_dxf = _optional_core("region_dxf", "reading regions from DXF")
+        return region_dxf.load_dxf_region(section["dxf"], domain=surface.domain, source=job.source)
+    if section["outer"] is not None or section["holes"]:
+        (u0, u1), (v0, v1) = surface.domain
+        outer = section["outer"] or [[u0, v0], [u1, v0], [u1, v1], [u0, v1]]
+        return Region(outer, section["holes"], domain=surface.domain, source=job.source, field="region")
+    if surface.trim_region is not None:
+        return surface.trim_region
+    return Region.whole_domain(surface.domain)
+
+
+def check_surface(job: Job, surface: Surface, region: Region) -> None:
+    """Reject surfaces with vanishing normals or non-finite values in the region."""
+    surface_check = _optional_core("surface_check", "the surface check")
+    surface_check.check_surface(surface, region, source=job.source)
+
+
+def build_cutter(job: Job, registry: Registry) -> CutterModel:
+    cls = registry.load("cutter", job.plugin_name("cutter"))
+    options = dict(job.plugin_options("cutter"))
+    return cls.from_options(options)
+
+
+def build_strip(job: Job, surface: Surface, cutter: CutterModel) -> Any:
+    strip = _optional_core("strip", "the machining-strip model")
+    o = job["orientation"]
+    return strip.StripModel(
+        surface, cutter, job.scallop, lead_deg=o["lead"], tilt_deg=o["tilt"], fixed_lead=o["fixed_lead"]
+    )
+
+
+@dataclass
+class Setup:
+    """Everything the grid and path stages need, built once per job."""
+
+    job: Job
+    surface: Surface
+    region: Region
+    cutter: CutterModel
+    strip: Any
+
+
+def prepare(job: Job, registry: Registry) -> Setup:
+    """Build and check surface, region, cutter and strip model (no files written)."""
+    surface = build_surface(job, registry)
+    region = build_region(job, surface)
+    check_surface(job, surface, region)
+    cutter = build_cutter(job, registry)
+    strip = build_strip(job, surface, cutter)
+    return Setup(job, surface, region, cutter, strip)
+
+
+def make_grid(setup: Setup, registry: Registry, progress: Progress = no_progress) -> Grid:
+    job = setup.job
+    generator = registry.load("grid", job.plugin_name("grid"))()
+    shape = job["grid"]["shape"]
+    options = dict(job.plugin_options("grid"))
+    if job["region"]["corners"] is not None:
+        options.setdefault("corners", job["region"]["corners"])
+    request = GridRequest(
+        surface=setup.surface,
+        region=setup.region,
+        strip=setup.strip,
+        options=options,
+        shape=tuple(shape) if shape is not None else None,
+        progress=progress,
+        source=job.source,
+    )
+    return generator.generate(request)
+
+
+def make_path(setup: Setup, grid: Grid, registry: Registry, progress: Progress = no_progress) -> Toolpath:
+    job = setup.job
+    strategy = registry.load("path", job.plugin_name("path"))()
+    request = PathRequest(
+        surface=setup.surface,
+        region=setup.region,
+        grid=grid,
+        strip=setup.strip,
+        options=job.plugin_options("path"),
+        chord_tolerance=job.chord_tolerance,
+        progress=progress,
+        source=job.source,
+    )
+    return strategy.plan(request)
+
+
+# --------------------------------------------------------------------- files
+def toolpath_csv(path: Toolpath) -> str:
+    """The CC path as CSV, one row per point, fixed precision (reproducible)."""
+    header = "index,kind,u,v,x,y,z,nx,ny,nz,fx,fy,fz"
+    cols = np.column_stack([path.uv, path.points, path.normals, path.feed])
+    lines = [header]
+    for k, (kind, row) in enumerate(zip(path.kinds, cols)):
+        values = ",".join("" if not np.isfinite(x) else f"{x:.6f}" for x in row)
+        lines.append(f"{k},{int(kind)},{values}")
+    return "\n".join(lines) + "\n"
+
+
+def grid_npz(grid: Grid) -> bytes:
+    arrays = {"U": grid.U, "V": grid.V, "mask": grid.active}
+    return npz_bytes(**arrays)
+
+
+@dataclass
+class RunResult:
+    """What a run produced: the stage values, the report and the files."""
+
+    setup: Setup
+    grid: Grid | None = None
+    path: Toolpath | None = None
+    report: dict[str, Any] = field(default_factory=dict)
+    timing: dict[str, float] = field(default_factory=dict)
+    outputs: OutputSet = field(default_factory=OutputSet)
+
+
+def run_job(
+    job: Job,
+    registry: Registry,
+    *,
+    until: str | None = None,
+    verify: bool = True,
+    plots: bool | None = None,
+    progress: Progress = no_progress,
+) -> RunResult:
+    """Run the stages up to ``until`` (default: every stage available).
+
+    Nothing is written here: the caller commits ``result.outputs``.
+    """
+    if until is not None and until not in STAGES:
+        raise ValueError(f"unknown stage {until!r}")
+    last = STAGES.index(until) if until is not None else len(STAGES) - 1
+    want_plots = job["output"]["plots"] if plots is None else plots
+    clock = time.perf_counter()
+    setup = prepare(job, registry)
+    result = RunResult(setup)
+    result.timing["prepare_s"] = time.perf_counter() - clock
+
+    clock = time.perf_counter()
+    grid = result.grid = make_grid(setup, registry, progress)
+    result.timing["grid_s"] = time.perf_counter() - clock
+    result.outputs.add("grid.npz", grid_npz(grid))
+    result.report["grid"] = {"generator": job.plugin_name("grid"), **grid.info.get("report", {})}
+    if want_plots:
+        from . import plots as plotting
+
+        result.outputs.add("grid.png", plotting.grid_png(setup.surface, setup.region, grid, title=f"{job.name}: {job.plugin_name('grid')} grid"))
+
+    if last >= STAGES.index("path"):
+        clock = time.perf_counter()
+        path = result.path = make_path(setup, grid, registry, progress)
+        result.timing["path_s"] = time.perf_counter() - clock
+        result.outputs.add("toolpath.csv", toolpath_csv(path))
+        result.report["path"] = {
+            "strategy": job.plugin_name("path"),
+            **path.metrics(),
+            **{k: v for k, v in path.info.items() if isinstance(v, (int, float, str, bool))},
+        }
+        if want_plots:
+            from . import plots as plotting
+
+            result.outputs.add("toolpath.png", plotting.path_png(setup.surface, setup.region, path, title=f"{job.name}: {job.plugin_name('grid')} + {job.plugin_name('path')}"))
+
+    skipped = [s for s in STAGES[2 : last + 1]]
+    if skipped:
+        if until is not None and until in skipped:
+            # Asked for explicitly: say so rather than stop silently early.
+            _optional_core("orient", "tool orientation along the path (the orient stage)")
+        result.report["stages_not_available"] = skipped
+    result.report["job"] = job.name
+    result.report["verified"] = False if not verify else "verifier not available"
+    result.outputs.add_json("report.json", result.report)
+    result.outputs.add_json("timing.json", result.timing)
+    return result

@@ -1,0 +1,1 @@
+"""csfc built-in cutters plugins."""

@@ -1,0 +1,19 @@
+"""Job texts shared by the tests."""
+
+#: A small valid job (no [grid]/[path]: those use their defaults).
+BASE_JOB = """\
+[surface]
+kind = "expression"
+x = "100*u - 50"
+y = "100*v - 50"
+z = "10*exp(-40*(2*u - 0.5 - v)**2) - 15"
+u = [0.0, 1.0]
+v = [0.0, 1.0]
+
+[cutter]
+kind = "flat"
+radius = 3.0
+
+[tolerance]
+scallop = 0.1
+"""

@@ -1,0 +1,1 @@
+"""A throwaway third-party csfc plugin package used by the registry tests."""
