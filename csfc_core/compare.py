@@ -66,25 +66,46 @@ def matrix(job: Job, registry: Registry, grids: list[str] | None, strategies: li
     return [Cell(g, s) for g in grids for s in strategies]
 
 
-def _run_cell(job: Job, cell: Cell) -> tuple[dict[str, Any], dict[str, bytes]]:
-    """Run one cell (in a worker process); never raises."""
-    from .pipeline import run_job
+def _run_group(job: Job, grid_name: str, strategies: list[str]) -> list[tuple[dict[str, Any], dict[str, bytes]]]:
+    """Make one grid and run every strategy on it (in a worker process); never raises."""
+    from .pipeline import make_grid, prepare, run_job
 
     registry = default_registry()
-    row: dict[str, Any] = {"grid": cell.grid, "strategy": cell.strategy, "folder": cell.folder}
+    cells = [Cell(grid_name, s) for s in strategies]
     clock = time.perf_counter()
     try:
-        cell_job = job.with_overrides(registry, grid={"generator": cell.grid}, path={"strategy": cell.strategy})
-        result = run_job(cell_job, registry, until="path", verify=False)
-    except CsfcError as exc:
-        row.update(status=f"error: {exc}", compute_s=time.perf_counter() - clock)
-        return row, {}
-    except Exception as exc:  # a bug in one plugin must not sink the table
-        row.update(status=f"internal error: {type(exc).__name__}: {exc}", compute_s=time.perf_counter() - clock)
-        row["traceback"] = traceback.format_exc()
-        return row, {}
+        grid_job = job.with_overrides(registry, grid={"generator": grid_name})
+        setup = prepare(grid_job, registry)
+        grid = make_grid(setup, registry)
+    except Exception as exc:  # the whole row group fails, the table goes on
+        seconds = time.perf_counter() - clock
+        return [(_failed(cell, exc, seconds), {}) for cell in cells]
+    grid_seconds = time.perf_counter() - clock
+    return [_run_cell(grid_job, cell, registry, (setup, grid, grid_seconds)) for cell in cells]
+
+
+def _failed(cell: Cell, exc: BaseException, seconds: float) -> dict[str, Any]:
+    row: dict[str, Any] = {"grid": cell.grid, "strategy": cell.strategy, "folder": cell.folder, "compute_s": seconds}
+    if isinstance(exc, CsfcError):
+        row["status"] = f"error: {exc}"
+    else:  # a bug in one plugin must not sink the table
+        row["status"] = f"internal error: {type(exc).__name__}: {exc}"
+        row["traceback"] = "".join(traceback.format_exception(exc))
+    return row
+
+
+def _run_cell(job: Job, cell: Cell, registry: Registry, reuse: tuple) -> tuple[dict[str, Any], dict[str, bytes]]:
+    from .pipeline import run_job
+
+    clock = time.perf_counter()
+    try:
+        cell_job = job.with_overrides(registry, path={"strategy": cell.strategy})
+        result = run_job(cell_job, registry, until="path", verify=False, reuse=reuse)
+    except Exception as exc:
+        return _failed(cell, exc, reuse[2] + time.perf_counter() - clock), {}
     path = result.report.get("path", {})
     grid = result.report.get("grid", {})
+    row: dict[str, Any] = {"grid": cell.grid, "strategy": cell.strategy, "folder": cell.folder}
     row.update(
         status="ok",
         path_length_mm=path.get("cutting_length_mm", 0.0) + path.get("other_length_mm", 0.0),
@@ -94,7 +115,7 @@ def _run_cell(job: Job, cell: Cell) -> tuple[dict[str, Any], dict[str, bytes]]:
         grid_nodes=grid.get("nodes"),
         worst_ratio=grid.get("worst_ratio"),
         violating_pairs=grid.get("violating_pairs"),
-        compute_s=time.perf_counter() - clock,
+        compute_s=reuse[2] + time.perf_counter() - clock,
     )
     return row, result.outputs.files
 
@@ -116,11 +137,14 @@ def run_compare(
     setup = prepare(job, registry)  # bad input fails here, before any cell runs
     bound = _lower_bound(setup)
     workers = processes or job["compare"]["processes"]
-    if workers > 1 and len(cells) > 1:
-        with ProcessPoolExecutor(max_workers=min(workers, len(cells))) as pool:
-            results = list(pool.map(_run_cell, [job] * len(cells), cells))
+    grid_names = list(dict.fromkeys(c.grid for c in cells))
+    strategy_names = list(dict.fromkeys(c.strategy for c in cells))
+    if workers > 1 and len(grid_names) > 1:
+        with ProcessPoolExecutor(max_workers=min(workers, len(grid_names))) as pool:
+            groups = list(pool.map(_run_group, [job] * len(grid_names), grid_names, [strategy_names] * len(grid_names)))
     else:
-        results = [_run_cell(job, c) for c in cells]
+        groups = [_run_group(job, g, strategy_names) for g in grid_names]
+    results = [item for group in groups for item in group]
     rows = []
     outputs = OutputSet()
     for cell, (row, files) in zip(cells, results):

@@ -1,13 +1,18 @@
-"""Generate the job-file reference (docs/job-file.md) from the schemas in the code.
+"""Generate reference pages of the docs from the code itself.
 
-``python -m csfc_core.docgen > docs/job-file.md`` rewrites it; a test fails
-when the committed page differs from what the code declares, so the reference
-cannot drift.
+``python -m csfc_core.docgen docs`` rewrites ``docs/job-file.md`` (from the
+job schemas and the installed plugins' option schemas) and ``docs/hooks.md``
+(from :mod:`csfc_core.hookspecs`). A test fails when a committed page differs
+from what the code declares, so the reference cannot drift.
 """
 
 from __future__ import annotations
 
+import inspect
 import sys
+from pathlib import Path
+
+from . import hookspecs
 
 from .job import CORE_SECTIONS
 from .registry import Registry, default_registry
@@ -73,5 +78,27 @@ def job_reference(registry: Registry) -> str:
     return "\n".join(out)
 
 
+def hook_reference() -> str:
+    out = [
+        "# Hook reference\n",
+        "Every hook csfc calls, generated from `csfc_core/hookspecs.py`. Implement a hook with",
+        "`@csfc_core.hookimpl` in the module your `csfc.plugins` entry point names.\n",
+    ]
+    for name, kind in hookspecs.HOOK_KINDS.items():
+        func = getattr(hookspecs, name)
+        out.append(f"## `{name}{inspect.signature(func)}`\n")
+        out.append(f"Registers **{kind}** plugins.\n")
+        out.append(inspect.cleandoc(func.__doc__ or "") + "\n")
+    return "\n".join(out)
+
+
+def pages(registry: Registry) -> dict[str, str]:
+    """File name (inside docs/) -> generated text."""
+    return {"job-file.md": job_reference(registry), "hooks.md": hook_reference()}
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.stdout.write(job_reference(default_registry()))
+    folder = Path(sys.argv[1] if len(sys.argv) > 1 else "docs")
+    for name, text in pages(default_registry()).items():
+        (folder / name).write_text(text)
+        print(f"wrote {folder / name}")

@@ -177,34 +177,26 @@ class LocalGeometry:
         return self.normal_curvature(du, dv)
 
     def principal(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Principal curvatures k1 >= k2 and unit 3-D principal directions."""
-        det_i = self.E * self.G - self.F * self.F
-        H = (self.E * self.N - 2 * self.F * self.M + self.G * self.L) / (2 * det_i)
-        K = (self.L * self.N - self.M * self.M) / det_i
-        disc = np.sqrt(np.maximum(H * H - K, 0.0))
-        k1, k2 = H + disc, H - disc
-        d1 = self._direction(k1)
-        d2 = self._direction(k2)
-        # At umbilics every direction is principal; keep the pair orthonormal.
-        umbilic = disc <= 1e-12 * np.maximum(1.0, np.abs(H))
-        if np.any(umbilic):
-            e1 = self.d.Su / np.linalg.norm(self.d.Su, axis=-1, keepdims=True)
-            e2 = np.cross(self.n, e1)
-            d1 = np.where(umbilic[..., None], e1, d1)
-            d2 = np.where(umbilic[..., None], e2, d2)
-        return k1, k2, d1, d2
+        """Principal curvatures k1 >= k2 and unit 3-D principal directions.
 
-    def _direction(self, k: FloatArray) -> FloatArray:
-        # (II - k I) d = 0: use whichever row of the 2x2 system is better conditioned.
-        a, b = self.L - k * self.E, self.M - k * self.F
-        c = self.N - k * self.G
-        row1 = np.abs(a) + np.abs(b)
-        row2 = np.abs(b) + np.abs(c)
-        du = np.where(row1 >= row2, b, c)
-        dv = np.where(row1 >= row2, -a, -b)
-        t = du[..., None] * self.d.Su + dv[..., None] * self.d.Sv
-        length = np.linalg.norm(t, axis=-1, keepdims=True)
-        return t / np.where(length > 0, length, 1.0)
+        ``(d1, d2, n)`` is a right-handed orthonormal frame; at umbilics
+        (every direction principal) ``d1`` is along Su.
+        """
+        # The second fundamental form in the orthonormal tangent frame
+        # e1 = Su/|Su|, e2 = n x e1 is the symmetric matrix [[a, b], [b, c]].
+        # Its eigen-decomposition has no cancellation, unlike k = H +- sqrt(H^2 - K),
+        # whose square root turns rounding into 1e-8 errors near umbilics.
+        E, F, L, M, N = self.E, self.F, self.L, self.M, self.N
+        det_i = E * self.G - F * F
+        a = L / E
+        b = (E * M - F * L) / (E * np.sqrt(det_i))
+        c = (L * F * F - 2 * M * F * E + N * E * E) / (E * det_i)
+        mean, half_gap = (a + c) / 2, np.hypot((a - c) / 2, b)
+        theta = 0.5 * np.arctan2(2 * b, a - c)
+        e1 = self.d.Su / np.sqrt(E)[..., None]
+        e2 = np.cross(self.n, e1)
+        cos, sin = np.cos(theta)[..., None], np.sin(theta)[..., None]
+        return mean + half_gap, mean - half_gap, cos * e1 + sin * e2, cos * e2 - sin * e1
 
 
 def _unit_normal(d: Derivatives) -> FloatArray:

@@ -173,23 +173,30 @@ def run_job(
     verify: bool = True,
     plots: bool | None = None,
     progress: Progress = no_progress,
+    reuse: tuple[Setup, Grid, float] | None = None,
 ) -> RunResult:
     """Run the stages up to ``until`` (default: every stage available).
 
-    Nothing is written here: the caller commits ``result.outputs``.
+    ``reuse = (setup, grid, seconds)`` skips building the setup and the grid
+    (``csfc compare`` makes each grid once for all strategies). Nothing is
+    written here: the caller commits ``result.outputs``.
     """
     if until is not None and until not in STAGES:
         raise ValueError(f"unknown stage {until!r}")
     last = STAGES.index(until) if until is not None else len(STAGES) - 1
     want_plots = job["output"]["plots"] if plots is None else plots
-    clock = time.perf_counter()
-    setup = prepare(job, registry)
-    result = RunResult(setup)
-    result.timing["prepare_s"] = time.perf_counter() - clock
-
-    clock = time.perf_counter()
-    grid = result.grid = make_grid(setup, registry, progress)
-    result.timing["grid_s"] = time.perf_counter() - clock
+    if reuse is None:
+        clock = time.perf_counter()
+        setup = prepare(job, registry)
+        result = RunResult(setup)
+        result.timing["prepare_s"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        grid = result.grid = make_grid(setup, registry, progress)
+        result.timing["grid_s"] = time.perf_counter() - clock
+    else:
+        setup, grid, grid_seconds = reuse
+        result = RunResult(setup, grid=grid)
+        result.timing["grid_s"] = grid_seconds
     result.outputs.add("grid.npz", grid_npz(grid))
     result.report["grid"] = {"generator": job.plugin_name("grid"), **grid.info.get("report", {})}
     if want_plots:

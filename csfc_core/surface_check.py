@@ -83,6 +83,7 @@ def check_surface(surface: Surface, region: Region | None, *, source: str | None
         bad = singular_mask(d)
     if not np.any(bad):
         return
+    # Report the most basic failure: values, then derivatives, then the normal.
     value_bad = ~np.all(np.isfinite(d.S), axis=-1)
     derivative_bad = ~_finite(d) & ~value_bad
     if np.any(value_bad):
@@ -92,7 +93,8 @@ def check_surface(surface: Surface, region: Region | None, *, source: str | None
     where = np.flatnonzero(bad)
     k = where[np.lexsort((v[where], u[where]))[0]]  # report the sample with the smallest u, then v
     if value_bad[k]:
-        what = "is not finite (" + ", ".join(f"{c} = {d.S[k, i]}" for i, c in enumerate("xyz") if not np.isfinite(d.S[k, i])) + ")"
+        values = ", ".join(f"{c} = {d.S[k, i]}" for i, c in enumerate("xyz") if not np.isfinite(d.S[k, i]))
+        what = f"is not finite ({values})"
     elif derivative_bad[k]:
         what = "has non-finite derivatives (no normal or curvature)"
     else:

@@ -1,0 +1,1 @@
+"""csfc built-in machine models: kinematic chains described by TOML files."""

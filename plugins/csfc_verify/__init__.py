@@ -1,0 +1,1 @@
+"""csfc built-in verifiers: virtual machining of CL paths."""

@@ -1,0 +1,8 @@
+"""Registers csfc's built-in verifiers."""
+
+from csfc_core import hookimpl
+
+
+@hookimpl
+def csfc_register_verifiers(registry):
+    """Nothing registered yet: the verifiers are being built."""

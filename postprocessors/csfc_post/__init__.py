@@ -1,0 +1,1 @@
+"""csfc built-in postprocessors: one module per controller dialect."""
