@@ -96,7 +96,7 @@ class Region:
                     )
         for k, hole in enumerate(self.holes):
             hp = Polygon(hole)
-            if not outer_poly.contains(hp):
+            if not outer_poly.contains_properly(hp):
                 raise InputError("hole is not strictly inside the outer loop", source=source, field=name(k + 1))
             for m in range(k):
                 if hp.intersects(Polygon(self.holes[m])):

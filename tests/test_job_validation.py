@@ -53,6 +53,11 @@ CASES = [
         ["region.holes[0]", "inside the outer loop"],
     ),
     (
+        "hole crossing the outer loop",
+        BASE_JOB + "\n[region]\nouter = [[0.1, 0.1], [0.9, 0.1], [0.9, 0.9], [0.1, 0.9]]\nholes = [[[0.85, 0.85], [0.95, 0.85], [0.95, 0.95]]]\n",
+        ["region.holes[0]", "inside the outer loop"],
+    ),
+    (
         "crossing holes",
         BASE_JOB + f"\n[region]\nouter = {SQUARE}\nholes = [[[0.2, 0.2], [0.5, 0.2], [0.5, 0.5], [0.2, 0.5]], [[0.4, 0.4], [0.7, 0.4], [0.7, 0.7], [0.4, 0.7]]]\n",
         ["region.holes[1]", "region.holes[0]"],

@@ -1,8 +1,16 @@
-"""Registers csfc's built-in paths plugins."""
+"""Registers csfc's built-in path strategies."""
 
 from csfc_core import hookimpl
 
 
 @hookimpl
 def csfc_register_paths(registry):
-    """Nothing registered yet: the paths plugins are being built."""
+    """zigzag, spiral, hilbert, adaptive-sfc and csfc."""
+    from .adaptive_sfc import AdaptiveSfcStrategy
+    from .csfc import CsfcStrategy
+    from .hilbert import HilbertStrategy
+    from .spiral import SpiralStrategy
+    from .zigzag import ZigzagStrategy
+
+    for strategy in (CsfcStrategy, AdaptiveSfcStrategy, ZigzagStrategy, SpiralStrategy, HilbertStrategy):
+        registry.add(strategy)

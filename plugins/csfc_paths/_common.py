@@ -1,0 +1,288 @@
+"""What every path strategy shares: CC points of a grid, linking rules, assembly.
+
+A strategy orders grid nodes or cell centres into *chains*: runs of CC points
+the tool follows on the surface. :func:`assemble` densifies each chain to the
+chord tolerance, evaluates points, normals and feed directions, and joins the
+chains by air moves (:mod:`.linking`) into one :class:`Toolpath`.
+
+Conventions of the Toolpath built here:
+
+* ``kinds[k]`` is the move arriving at point k. The path starts with a RAPID
+  to above the first CC point and a PLUNGE onto it; each chain ends with a
+  RETRACT to the safe plane, followed (except after the last) by a RAPID to
+  above the next chain and a PLUNGE onto it.
+* Points in the air have NaN ``uv``; their ``normals`` and ``feed`` are those
+  of the CC point they leave (retract) or approach (rapid), so later stages
+  get finite orientation data everywhere.
+* ``feed`` at a CC point is the unit direction to the next point of its chain
+  projected onto the tangent plane; the last point of a chain copies the
+  previous one.
+* ``cells`` holds the cell index (i, j) of CC points that are cell centres;
+  -1 for nodes, densification points and air points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from csfc_core.errors import InputError
+from csfc_core.interfaces import PathRequest
+from csfc_core.model import Grid, MoveKind, Toolpath
+from csfc_core.schema import Schema
+
+from .densify import densify_uv
+from .linking import air_points, safe_z
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+
+@dataclass
+class Chain:
+    """CC points followed on the surface without lifting the tool."""
+
+    uv: FloatArray  # (k, 2)
+    cells: IntArray | None = None  # (k, 2) cell index per point, -1 where none
+
+
+# --------------------------------------------------------------- the request
+def read_options(schema: Schema, request: PathRequest) -> dict[str, Any]:
+    """Validate the strategy's options; a job has already filled in defaults,
+    and ``None`` (an option left unset) means the default again."""
+    table = {k: v for k, v in request.options.items() if v is not None}
+    return schema.validate(table, source=request.source, section="path")
+
+
+# ------------------------------------------------------------------ the grid
+def require_active(grid: Grid, source: str) -> BoolArray:
+    """The grid's cell mask; raises InputError when no cell is active."""
+    active = grid.active
+    if not active.any():
+        raise InputError("the grid has no active cell to machine (check region and mask)", source=source, field="path")
+    return active
+
+
+def cell_cc_points(request: PathRequest) -> tuple[FloatArray, FloatArray]:
+    """Cell centres in (u, v) (mean of the 4 corners) and their CC points S(centre)."""
+    uv = request.grid.cell_centres()
+    return uv, request.surface.point(uv[..., 0], uv[..., 1])
+
+
+def neighbour_distances(P: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """3-D distances between grid neighbours of a (n, m, 3) array: along i and along j."""
+    return np.linalg.norm(np.diff(P, axis=0), axis=-1), np.linalg.norm(np.diff(P, axis=1), axis=-1)
+
+
+def active_nodes(active: BoolArray) -> BoolArray:
+    """Nodes (n + 1, m + 1) that are a corner of at least one active cell."""
+    n, m = active.shape
+    out = np.zeros((n + 1, m + 1), bool)
+    out[:-1, :-1] |= active
+    out[1:, :-1] |= active
+    out[:-1, 1:] |= active
+    out[1:, 1:] |= active
+    return out
+
+
+def _padded(active: BoolArray) -> BoolArray:
+    A = np.zeros((active.shape[0] + 2, active.shape[1] + 2), bool)
+    A[1:-1, 1:-1] = active
+    return A
+
+
+def node_steps_on_surface(active: BoolArray, a: IntArray, b: IntArray) -> BoolArray:
+    """True where the straight move between nodes a and b (k, 2) stays on active cells.
+
+    Grid neighbours qualify when the edge between them borders an active
+    cell; diagonal neighbours when the cell they span is active.
+    """
+    A = _padded(active)  # cell (ci, cj) is A[ci + 1, cj + 1]; outside is False
+    a, b = np.asarray(a, np.int64), np.asarray(b, np.int64)
+    di, dj = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    i0, j0 = np.minimum(a[:, 0], b[:, 0]), np.minimum(a[:, 1], b[:, 1])
+    along_i = (np.abs(di) == 1) & (dj == 0)
+    along_j = (di == 0) & (np.abs(dj) == 1)
+    diag = (np.abs(di) == 1) & (np.abs(dj) == 1)
+    ok = np.zeros(len(a), bool)
+    # edge (i0, j)-(i0 + 1, j) borders cells (i0, j - 1) and (i0, j)
+    ok |= along_i & (A[i0 + 1, a[:, 1]] | A[i0 + 1, a[:, 1] + 1])
+    # edge (i, j0)-(i, j0 + 1) borders cells (i - 1, j0) and (i, j0)
+    ok |= along_j & (A[a[:, 0], j0 + 1] | A[a[:, 0] + 1, j0 + 1])
+    ok |= diag & A[i0 + 1, j0 + 1]
+    return ok
+
+
+def cell_steps_on_surface(active: BoolArray, a: IntArray, b: IntArray) -> BoolArray:
+    """True where the move between the centres of cells a and b (k, 2) stays on active cells.
+
+    Edge neighbours qualify when both are active; diagonal neighbours when
+    the two cells they share the corner with are active too.
+    """
+    A = _padded(active)
+    a, b = np.asarray(a, np.int64), np.asarray(b, np.int64)
+    di, dj = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    both = A[a[:, 0] + 1, a[:, 1] + 1] & A[b[:, 0] + 1, b[:, 1] + 1]
+    edge = np.abs(di) + np.abs(dj) == 1
+    diag = (np.abs(di) == 1) & (np.abs(dj) == 1)
+    corner = A[a[:, 0] + 1, b[:, 1] + 1] & A[b[:, 0] + 1, a[:, 1] + 1]
+    return both & (edge | (diag & corner))
+
+
+def runs(ok: BoolArray) -> list[tuple[int, int]]:
+    """Split a sequence of n points into [start, stop) runs where step k -> k+1 is ok[k]."""
+    n = len(ok) + 1
+    breaks = np.flatnonzero(~np.asarray(ok, bool)) + 1
+    bounds = np.r_[0, breaks, n]
+    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def order_pieces(first: FloatArray, last: FloatArray, start_point: FloatArray | None = None) -> list[tuple[int, bool]]:
+    """Greedy nearest-neighbour order of pieces, each possibly reversed.
+
+    ``first`` and ``last`` are the (P, 3) end points of the pieces. From
+    ``start_point`` (default: the first point of piece 0) the nearest free
+    piece end is taken next; a piece entered at its last point is reversed.
+    Returns ``[(piece, reversed), ...]``.
+    """
+    P = len(first)
+    if P == 0:
+        return []
+    free = np.ones(P, bool)
+    here = first[0] if start_point is None else np.asarray(start_point, float)
+    out: list[tuple[int, bool]] = []
+    for _ in range(P):
+        d_first = np.where(free, np.linalg.norm(first - here, axis=1), np.inf)
+        d_last = np.where(free, np.linalg.norm(last - here, axis=1), np.inf)
+        k_f, k_l = int(np.argmin(d_first)), int(np.argmin(d_last))
+        if d_last[k_l] < d_first[k_f]:
+            out.append((k_l, True))
+            here = first[k_l]
+            free[k_l] = False
+        else:
+            out.append((k_f, False))
+            here = last[k_f]
+            free[k_f] = False
+    return out
+
+
+# ---------------------------------------------------------------- assembling
+def _unit(x: FloatArray) -> tuple[FloatArray, BoolArray]:
+    norm = np.linalg.norm(x, axis=-1, keepdims=True)
+    good = norm[..., 0] > 1e-300
+    return np.where(good[..., None], x / np.where(good[..., None], norm, 1.0), 0.0), good
+
+
+def _feed(surface, uv: FloatArray, P: FloatArray, N: FloatArray) -> FloatArray:
+    """Projected unit directions to the next point; the last copies the previous."""
+    k = len(P)
+    if k == 1:
+        Su = surface.derivatives(uv[:, 0], uv[:, 1], order=1).Su
+        f = Su - np.einsum("ij,ij->i", Su, N)[:, None] * N
+        return _unit(f)[0]
+    d = np.diff(P, axis=0)
+    d = d - np.einsum("ij,ij->i", d, N[:-1])[:, None] * N[:-1]
+    f, good = _unit(d)
+    # Repeated points (zero steps) take the nearest valid direction.
+    if not good.all() and good.any():
+        idx = np.where(good, np.arange(len(f)), -1)
+        idx = np.maximum.accumulate(idx)
+        first = int(np.argmax(good))
+        idx[idx < 0] = first
+        f = f[idx]
+    # The last point keeps the previous direction, in its own tangent plane.
+    g = f[-1] - np.dot(f[-1], N[-1]) * N[-1]
+    g, ok = _unit(g[None])
+    return np.vstack([f, g if ok[0] else f[-1:]])
+
+
+def assemble(
+    request: PathRequest,
+    chains: Sequence[Chain],
+    *,
+    strategy: str,
+    safe_height: float,
+    info: dict[str, Any] | None = None,
+) -> Toolpath:
+    """Densify the chains, add air moves between them and build the Toolpath."""
+    surface = request.surface
+    chains = [c for c in chains if len(c.uv)]
+    if not chains:
+        raise InputError("the path strategy produced no CC point", source=request.source, field="path")
+    dense_uv, dense_cells, added = [], [], 0
+    for c in chains:
+        uv_d, original = densify_uv(surface, np.asarray(c.uv, float), request.chord_tolerance)
+        cells = np.full((len(uv_d), 2), -1, dtype=np.int64)
+        if c.cells is not None:
+            cells[original] = c.cells
+        dense_uv.append(uv_d)
+        dense_cells.append(cells)
+        added += len(uv_d) - len(c.uv)
+    sizes = np.array([len(u) for u in dense_uv])
+    all_uv = np.vstack(dense_uv)
+    P_all = surface.point(all_uv[:, 0], all_uv[:, 1])
+    N_all = surface.normal(all_uv[:, 0], all_uv[:, 1])
+    grid = request.grid
+    # Highest point of the whole grid patch (holes included: an island may stand there).
+    z_plane = safe_z(np.vstack([P_all, surface.point(grid.U, grid.V).reshape(-1, 3)]), safe_height)
+
+    parts: list[tuple] = []  # (uv, points, normals, feed, kinds, cells) blocks, in path order
+
+    def air(points: FloatArray, normals: FloatArray, feed: FloatArray, kinds: list[int]) -> None:
+        k = len(points)
+        parts.append((np.full((k, 2), np.nan), points, normals, feed, np.array(kinds, np.int8), np.full((k, 2), -1)))
+
+    bounds = np.r_[0, np.cumsum(sizes)]
+    feeds = [
+        _feed(surface, uv, P_all[bounds[k] : bounds[k + 1]], N_all[bounds[k] : bounds[k + 1]])
+        for k, uv in enumerate(dense_uv)
+    ]
+    ranges = []
+    position = 1  # after the approach point
+    for k, (uv, cells, F) in enumerate(zip(dense_uv, dense_cells, feeds)):
+        P, N = P_all[bounds[k] : bounds[k + 1]], N_all[bounds[k] : bounds[k + 1]]
+        if k == 0:  # rapid to above the first CC point
+            air(air_points(P[0], P[0], z_plane)[1:], N[:1], F[:1], [MoveKind.RAPID])
+        kinds = np.full(len(P), MoveKind.FEED, dtype=np.int8)
+        kinds[0] = MoveKind.PLUNGE
+        parts.append((uv, P, N, F, kinds, cells))
+        ranges.append([position, position + len(P)])
+        position += len(P) + 2
+        if k + 1 < len(dense_uv):  # retract, rapid to above the next chain
+            P_next, N_next = P_all[bounds[k + 1]], N_all[bounds[k + 1]]
+            air(
+                air_points(P[-1], P_next, z_plane),
+                np.vstack([N[-1], N_next]),
+                np.vstack([F[-1], feeds[k + 1][0]]),
+                [MoveKind.RETRACT, MoveKind.RAPID],
+            )
+        else:
+            air(air_points(P[-1], P[-1], z_plane)[:1], N[-1:], F[-1:], [MoveKind.RETRACT])
+    uv_out, P_out, N_out, F_out, K_out, C_out = (np.concatenate(x) for x in zip(*parts))
+
+    out_info: dict[str, Any] = {
+        "strategy": strategy,
+        "pieces": len(chains),
+        "air_links": len(chains) - 1,
+        "cc_points": int(sum(len(c.uv) for c in chains)),
+        "densify_points_added": int(added),
+        "chord_tolerance_mm": float(request.chord_tolerance),
+        "safe_z_mm": z_plane,
+        "piece_ranges": ranges,
+    }
+    out_info.update(info or {})
+    path = Toolpath(
+        uv=uv_out,
+        points=P_out,
+        normals=N_out,
+        feed=F_out,
+        kinds=K_out.astype(np.int8),
+        cells=C_out.astype(np.int64),
+        info=out_info,
+    )
+    out_info["cutting_length_mm"] = path.metrics()["cutting_length_mm"]
+    return path

@@ -1,0 +1,180 @@
+"""The ``csfc`` strategy: curvilinear space-filling curve (Makhanov 2009, section 3).
+
+Every active cell of the grid becomes a vertex at its centre (the mean of the
+cell's four corner parameters); the vertex is a CC point ``S(centre)`` and
+the weight of an edge between neighbouring cells is the 3-D distance
+between their CC points. Cover-and-merge (:mod:`.cover_merge`) with a
+minimum spanning tree of the dual graph of 2x2 circuits gives the shortest
+Hamiltonian cycle that construction can make; it is opened into a path at
+its longest edge or next to a requested start. Where holes or a mask that is
+not aligned with the 2x2 blocks make one path impossible, the fewest pieces
+are produced and joined by retract/rapid/plunge moves (``info["pieces"]``).
+
+Kinematic weight (beyond the paper)
+-----------------------------------
+With ``kinematic_weight = k > 0`` a merge also pays for the direction
+changes it creates: one 90-degree turn costs ``k`` times the mean edge
+length, so ``k = 1`` trades one turn against one extra grid step. Whether a
+vertex of the merged cycle is a turn depends on both of its block sides
+(straight exactly when one of the two was merged), so the penalty is not a
+fixed edge weight. The tree minimising length + turn cost is searched from
+three starts (the plain MST and two MSTs biased towards one merge family,
+which seed straight two-row strips), each improved by rounds of "penalise
+each merge by the turns it creates minus those it removes, given the
+current tree, and recompute the MST"; the best tree seen is kept
+(:func:`.cover_merge.cover_and_merge`). On the paper's Example 1 this cuts
+the turns of the iso-parametric 60 x 60 CSFC from 640 to 118 at the same
+length, because its flat parts have many equally short trees. Rotary-axis
+travel will enter the same cost once the kinematics stage exists.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from csfc_core.errors import InputError
+from csfc_core.interfaces import PathRequest, PathStrategy
+from csfc_core.model import Toolpath
+from csfc_core.schema import NUMBER, POINT2, STRING, Option, Schema
+
+from ._common import (
+    Chain,
+    assemble,
+    cell_cc_points,
+    cell_steps_on_surface,
+    neighbour_distances,
+    order_pieces,
+    read_options,
+    require_active,
+)
+from .cover_merge import cover_and_merge, piece_length
+from .linking import SAFE_HEIGHT
+
+
+def _check_start(table: dict[str, Any]) -> None:
+    if table.get("open_at") == "start" and table.get("start") is None:
+        raise InputError("open_at = 'start' needs start = [u, v]", field="open_at")
+
+
+COVER_MERGE_OPTIONS = [
+    Option("start", POINT2, "Parameters [u, v] where the path should begin (the nearest active cell is used).", default=None),
+    Option(
+        "open_at",
+        STRING,
+        "Where the Hamiltonian cycle is opened into a path: at its longest edge, or next to `start`.",
+        default="longest",
+        choices=("longest", "start"),
+    ),
+    Option(
+        "kinematic_weight",
+        NUMBER,
+        "Cost of one 90-degree turn of the path, in mean grid steps, added to the merge cost "
+        "(0: the paper's pure length cost).",
+        default=0.0,
+        ge=0,
+    ),
+    SAFE_HEIGHT,
+]
+
+
+class CsfcStrategy(PathStrategy):
+    """The paper's CSFC: merge costs from 3-D distances between CC points.
+
+    Subclasses may choose other merge weights (:meth:`merge_weights`).
+    """
+
+    name: ClassVar[str] = "csfc"
+    description: ClassVar[str] = (
+        "Curvilinear space-filling curve: cover-and-merge Hamiltonian path through the cell centres (Makhanov 2009, section 3)."
+    )
+    options: ClassVar[Schema] = Schema(COVER_MERGE_OPTIONS, check=_check_start)
+
+    def merge_weights(self, request: PathRequest, uv, P, w_xi, w_eta, opts) -> tuple[Any, Any, dict[str, Any]]:
+        """Weights that decide the merges (default: the 3-D lengths themselves)."""
+        return w_xi, w_eta, {}
+
+    def plan(self, request: PathRequest) -> Toolpath:
+        opts = read_options(self.options, request)
+        active = require_active(request.grid, request.source)
+        request.progress(0, 3, f"{self.name}: CC points")
+        uv, P = cell_cc_points(request)
+        w_xi, w_eta = neighbour_distances(P)
+        cost_xi, cost_eta, extra = self.merge_weights(request, uv, P, w_xi, w_eta, opts)
+        both = np.concatenate([cost_xi[active[:-1] & active[1:]], cost_eta[active[:, :-1] & active[:, 1:]]])
+        mean_step = float(both.mean()) if both.size else 0.0
+        start = None
+        if opts["start"] is not None:
+            d2 = ((uv - np.asarray(opts["start"])) ** 2).sum(axis=-1)
+            start = int(np.argmin(np.where(active, d2, np.inf)))
+        request.progress(1, 3, f"{self.name}: cover and merge")
+        result = cover_and_merge(
+            active,
+            w_xi,
+            w_eta,
+            start=start,
+            open_at=opts["open_at"],
+            turn_cost=opts["kinematic_weight"] * mean_step,
+            cost_xi=None if cost_xi is w_xi else cost_xi,
+            cost_eta=None if cost_eta is w_eta else cost_eta,
+        )
+        request.progress(2, 3, f"{self.name}: linking")
+        n, m = active.shape
+        ij = [np.column_stack(np.divmod(pc, m)) for pc in result.pieces]
+        first = np.array([P[c[0, 0], c[0, 1]] for c in ij])
+        last = np.array([P[c[-1, 0], c[-1, 1]] for c in ij])
+        start_point = P[divmod(start, m)] if start is not None else None
+        ordered = [ij[k][::-1] if rev else ij[k] for k, rev in order_pieces(first, last, start_point)]
+        chains = _join_adjacent(active, ordered, uv)
+        weighted = cost_xi is not w_xi
+        info: dict[str, Any] = {
+            "cover_pieces": result.n_pieces,
+            "components": result.n_components,
+            "block_phase": list(result.phase),
+            "cc_path_length_mm": piece_length(result.pieces, (n, m), w_xi, w_eta),
+            "turns_grid": int(sum(_grid_turns(c) for c in ordered)),
+            "kinematic_weight": opts["kinematic_weight"],
+        }
+        key = "weighted_" if weighted else ""
+        info.update(
+            {
+                f"{key}cycle_length": result.cycle_length,
+                f"{key}circuit_length": result.circuit_length,
+                f"{key}merge_cost": result.merge_cost,
+            }
+        )
+        # The cover-and-merge bookkeeping; "turns_model" is the turn count the merge cost saw.
+        info.update({("turns_model" if k == "turns" else k): v for k, v in result.info.items()})
+        info.update(extra)
+        request.progress(3, 3, f"{self.name}: done")
+        return assemble(request, chains, strategy=self.name, safe_height=opts["safe_height"], info=info)
+
+
+def _grid_turns(ij: np.ndarray) -> int:
+    """90-degree turns in index space along one piece."""
+    if len(ij) < 3:
+        return 0
+    d = np.diff(ij, axis=0)
+    return int(np.count_nonzero(np.any(d[1:] != d[:-1], axis=1)))
+
+
+def _join_adjacent(active: np.ndarray, pieces: list[np.ndarray], uv: np.ndarray) -> list[Chain]:
+    """Chains of pieces; consecutive pieces whose ends are neighbours stay on the surface."""
+    chains: list[Chain] = []
+    current: list[np.ndarray] = []
+    for piece in pieces:
+        if current:
+            ok = cell_steps_on_surface(active, current[-1][-1:], piece[:1])[0]
+            if not ok:
+                chains.append(_chain(current, uv))
+                current = []
+        current.append(piece)
+    if current:
+        chains.append(_chain(current, uv))
+    return chains
+
+
+def _chain(pieces: list[np.ndarray], uv: np.ndarray) -> Chain:
+    ij = np.vstack(pieces)
+    return Chain(uv=uv[ij[:, 0], ij[:, 1]], cells=ij)

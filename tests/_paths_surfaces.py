@@ -1,0 +1,114 @@
+"""Analytic surfaces and a fake strip model for the path-strategy tests."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from csfc_core.geometry import Derivatives, Surface
+from csfc_core.interfaces import PathRequest
+from csfc_core.model import Grid
+from csfc_core.region import Region
+
+
+def _stack(*c):
+    return np.stack(np.broadcast_arrays(*c), axis=-1)
+
+
+class Example1(Surface):
+    """The paper's Example 1: a ridge ``z = 10 exp(-40 (2u - 0.5 - v)^2) - 15`` over 100 x 100 mm."""
+
+    domain = ((0.0, 1.0), (0.0, 1.0))
+
+    def derivatives(self, u, v, order=2):
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        g = 2 * u - 0.5 - v
+        e = np.exp(-40 * g * g)
+        z1 = -800 * g * e  # dz/dg
+        z2 = -800 * e * (1 - 80 * g * g)  # d2z/dg2
+        o, c = np.zeros_like(u), np.full_like(u, 100.0)
+        S = _stack(100 * u - 50, 100 * v - 50, 10 * e - 15)
+        Su, Sv = _stack(c, o, 2 * z1), _stack(o, c, -z1)
+        Suu, Suv, Svv = _stack(o, o, 4 * z2), _stack(o, o, -2 * z2), _stack(o, o, z2)
+        return Derivatives(S, Su, Sv, Suu, Suv, Svv)
+
+
+class Wave(Surface):
+    """A smooth non-trivial surface ``z = 5 sin(2 pi u) cos(pi v)`` over 50 x 40 mm (skewed in x)."""
+
+    domain = ((0.0, 1.0), (0.0, 1.0))
+
+    def derivatives(self, u, v, order=2):
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        a, b = 2 * np.pi, np.pi
+        z = 5 * np.sin(a * u) * np.cos(b * v)
+        zu = 5 * a * np.cos(a * u) * np.cos(b * v)
+        zv = -5 * b * np.sin(a * u) * np.sin(b * v)
+        zuu = -a * a * z
+        zuv = -5 * a * b * np.cos(a * u) * np.sin(b * v)
+        zvv = -b * b * z
+        o = np.zeros_like(u)
+        S = _stack(50 * u + 10 * v, 40 * v, z)
+        Su, Sv = _stack(50 + o, o, zu), _stack(10 + o, 40 + o, zv)
+        return Derivatives(S, Su, Sv, _stack(o, o, zuu), _stack(o, o, zuv), _stack(o, o, zvv))
+
+
+class FakeStrip:
+    """Same method signatures as ``csfc_core.strip.StripModel``; widths from a formula.
+
+    ``width(u, v)`` gives the strip width (mm) for every feed; the best feed
+    direction is the constant 3-D vector ``direction`` projected on the
+    tangent plane.
+    """
+
+    def __init__(self, surface: Surface, width: float | Callable = 2.0, direction=(1.0, 0.0, 0.0)):
+        self.surface = surface
+        self._width = width if callable(width) else (lambda u, v: np.full(np.shape(u), float(width)))
+        self.direction = np.asarray(direction, float)
+
+    def width(self, u, v, feed):
+        return self._width(np.asarray(u, float), np.asarray(v, float))
+
+    def width_uv(self, u, v, du, dv):
+        return self._width(np.asarray(u, float), np.asarray(v, float))
+
+    def chord(self, uv_a, uv_b):
+        a, b = np.asarray(uv_a, float), np.asarray(uv_b, float)
+        return np.linalg.norm(self.surface.point(a[..., 0], a[..., 1]) - self.surface.point(b[..., 0], b[..., 1]), axis=-1)
+
+    def spacing_limit(self, uv_a, uv_b):
+        m = 0.5 * (np.asarray(uv_a, float) + np.asarray(uv_b, float))
+        return self._width(m[..., 0], m[..., 1])
+
+    def best_direction(self, u, v, samples: int = 72):
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        n = self.surface.normal(u, v)
+        f = self.direction - np.einsum("...i,i->...", n, self.direction)[..., None] * n
+        f /= np.linalg.norm(f, axis=-1, keepdims=True)
+        return f, self._width(u, v)
+
+
+def request(surface: Surface, grid: Grid, options=None, strip=None, chord_tolerance: float = 0.01) -> PathRequest:
+    """A PathRequest over the whole domain."""
+    return PathRequest(
+        surface=surface,
+        region=Region.whole_domain(surface.domain),
+        grid=grid,
+        strip=strip if strip is not None else FakeStrip(surface),
+        options=dict(options or {}),
+        chord_tolerance=chord_tolerance,
+        source="test.toml",
+    )
+
+
+def block_mask(rng: np.random.Generator, shape: tuple[int, int], holes: int, phase=(0, 0)) -> np.ndarray:
+    """A cell mask whose holes are whole 2x2 blocks of the partition with the given phase."""
+    n, m = shape
+    mask = np.ones(shape, bool)
+    a, b = phase
+    for _ in range(holes):
+        I = 2 * int(rng.integers(0, max((n - a) // 2, 1))) + a
+        J = 2 * int(rng.integers(0, max((m - b) // 2, 1))) + b
+        mask[I : I + 2, J : J + 2] = False
+    return mask
