@@ -1,8 +1,125 @@
-"""Registers csfc's built-in machine models."""
+"""Registers csfc's built-in machine models.
+
+Every ``machines/*.toml`` file shipped with the package becomes a machine
+plugin named after its ``name`` key (``xyzac-trt``, ``xyzbc-trt``,
+``maho600e``, ``head-table-bc``); adding a file adds a machine. A user's own
+machine file is selected with the ``file`` plugin::
+
+    [machine]
+    model = "file"
+    file = "machines/my-mill.toml"     # relative to the job file
+
+When a job has no ``[machine]`` section the default model ``xyzac-trt``
+(:data:`DEFAULT_MACHINE`) is used. Every machine plugin accepts ``tcp``
+(override the file's tool-centre-point flag) and ``tool_length`` (mm, used by
+head chains, whose pivot-to-tip lever includes the tool).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, ClassVar
 
 from csfc_core import hookimpl
+from csfc_core.interfaces import LoadContext, MachineModel
+from csfc_core.model import Machine
+from csfc_core.schema import BOOLEAN, NUMBER, PATH, REQUIRED, Option, Schema
+
+from .kinematics import RotaryKinematics, kinematics_for
+from .machine_file import builtin_machine_files, load_machine_file
+
+#: The machine used when a job has no ``[machine]`` section.
+DEFAULT_MACHINE = "xyzac-trt"
+
+COMMON_OPTIONS = [
+    Option(
+        "tcp",
+        BOOLEAN,
+        "Override the machine file's tool-centre-point flag: true writes part coordinates (the controller "
+        "interpolates the tip), false writes joint coordinates (kinematic error applies).",
+        None,
+    ),
+    Option(
+        "tool_length",
+        NUMBER,
+        "Tool length from the spindle gauge line to the tip; enters head chains only (table chains "
+        "position the tip with G43).",
+        0.0,
+        unit="mm",
+        ge=0,
+    ),
+]
+
+
+def configure(machine: Machine, options: dict[str, Any]) -> RotaryKinematics:
+    """Apply the ``tcp`` / ``tool_length`` options to a machine and build its kinematics."""
+    if options.get("tcp") is not None:
+        machine = replace(machine, tcp=bool(options["tcp"]))
+    tool_length = options.get("tool_length") or 0.0
+    if tool_length:
+        machine = replace(machine, offsets_mm={**machine.offsets_mm, "tool_length": float(tool_length)})
+    return kinematics_for(machine)
+
+
+class BuiltinMachine(MachineModel):
+    """A machine read from one of the package's machine files."""
+
+    machine_file: ClassVar[Path]
+    options = Schema(COMMON_OPTIONS)
+
+    def build(self, options: dict[str, Any], context: LoadContext | None = None) -> RotaryKinematics:
+        return configure(load_machine_file(self.machine_file), options)
+
+
+class FileMachine(MachineModel):
+    """A machine described by the user's own machine TOML file."""
+
+    name = "file"
+    description = 'Your own machine TOML file: model = "file", file = "my-machine.toml" (see the built-in ones)'
+    options = Schema([Option("file", PATH, "The machine TOML file (relative to the job file).", REQUIRED), *COMMON_OPTIONS])
+
+    def build(self, options: dict[str, Any], context: LoadContext | None = None) -> RotaryKinematics:
+        path = Path(options["file"])
+        if context is not None and not path.is_absolute():
+            path = context.base_dir / path
+        return configure(load_machine_file(path, source=options["file"]), options)
+
+
+def _builtin_class(path: Path) -> type[BuiltinMachine]:
+    machine = load_machine_file(path)
+    class_name = "Machine_" + re.sub(r"\W", "_", machine.name)
+    return type(
+        class_name,
+        (BuiltinMachine,),
+        {
+            "name": machine.name,
+            "description": machine.description,
+            "machine_file": path,
+            "__module__": __name__,
+            "__doc__": f"{machine.description}.\n\nRead from the built-in machine file ``machines/{path.name}``.",
+        },
+    )
+
+
+#: name -> plugin class of every built-in machine file.
+BUILTIN_MACHINES: dict[str, type[BuiltinMachine]] = {cls.name: cls for cls in map(_builtin_class, builtin_machine_files())}
+
+
+def builtin_kinematics(name: str = DEFAULT_MACHINE, **options: Any) -> RotaryKinematics:
+    """Kinematics of a built-in machine (default: :data:`DEFAULT_MACHINE`).
+
+    Examples
+    --------
+    >>> builtin_kinematics().letters
+    ('A', 'C')
+    """
+    return BUILTIN_MACHINES[name]().build(options)
 
 
 @hookimpl
 def csfc_register_machines(registry):
-    """Nothing registered yet: the machine models are being built."""
+    for cls in BUILTIN_MACHINES.values():
+        registry.add(cls)
+    registry.add(FileMachine)

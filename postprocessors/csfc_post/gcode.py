@@ -1,0 +1,163 @@
+"""RS274 G-code for LinuxCNC and Fanuc-style controllers.
+
+Coordinates and feed mode follow the machine's tool-centre-point flag:
+
+* TCP off (the default machines): X, Y, Z and the rotary words are *joint*
+  positions from the inverse kinematics, so the controller needs no 5-axis
+  kinematics (LinuxCNC trivial kinematics, Fanuc without G43.4). Feed moves
+  are written in **G93 inverse time** with an F on every G1: the tool tip
+  then moves at the programmed feed whatever the rotary axes do, which G94
+  cannot express when rotary and linear joints move together (LinuxCNC
+  applies G94 F to the XYZ joint motion only).
+* TCP on: X, Y, Z are the tool tip in part coordinates and the rotary words
+  the same joint angles; LinuxCNC needs its trt kinematics active (type 0 of
+  ``xyzac-trt-kins``), Fanuc gets ``G43.4``. Feeds are G94 mm/min (deg/min
+  on a pure rotary move, as RS274 defines it).
+
+The program starts safe (``G17 G21 G40 G49 G80 G90 G94``, tool change,
+length offset, spindle on, retract to the safe height, position above the
+first pose) and ends safe (retract, spindle off, M2/M30). Lengths carry 4
+decimals (mm, G21 always: rotary words are degrees and never pass through a
+length conversion), angles 5 decimals for LinuxCNC (the tool axis then
+round-trips to 1e-7 rad) and 4 for Fanuc (the IS-C increment).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from csfc_core.interfaces import Postprocessor, PostRequest
+
+from .common import (
+    LENGTH_DECIMALS,
+    BlockTable,
+    CoordinateWords,
+    block_table,
+    changed_mask,
+    comment_text,
+    cutter_summary,
+    join_blocks,
+    lines_bytes,
+    poses_of,
+    post_value,
+    quantized,
+    trim_number,
+    word_column,
+    words,
+)
+
+#: Decimals of inverse-time F (1/min) and of G94 F (mm/min).
+INVERSE_TIME_DECIMALS = 5
+FEED_DECIMALS = 3
+
+
+def motion_blocks(table: BlockTable, letters: tuple[str, str], *, angle_decimals: int, inverse_time: bool) -> list[str]:
+    """One block per row of ``table``: modal G0/G1, changed coordinate words, F.
+
+    Every block carries at least one axis word (a repeated pose repeats X), so
+    each row is one motion of the interpreter.
+    """
+    xyz = CoordinateWords.build(table.coords, ("X", "Y", "Z"), LENGTH_DECIMALS)
+    rot = CoordinateWords.build(table.angles, letters, angle_decimals)
+    nothing = ~(xyz.any_changed() | rot.any_changed())
+    xyz.force(nothing)
+    g = np.where(table.rapid, "G0", "G1")
+    g_words = words(g.tolist(), changed_mask(g))
+    feed_rows = ~table.rapid
+    if inverse_time:
+        f_values, decimals = table.inverse_time(), INVERSE_TIME_DECIMALS
+        f_mask = feed_rows  # G93 needs F on every G1
+    else:
+        f_values, decimals = table.per_minute(), FEED_DECIMALS
+        # F is modal across rapids: compare each feed block with the previous feed block.
+        idx = np.flatnonzero(feed_rows)
+        f_mask = np.zeros(len(f_values), bool)
+        f_mask[idx] = changed_mask(quantized(f_values[idx], decimals))
+    f_words = word_column(f_values, decimals, "F", f_mask)
+    return join_blocks([g_words, *xyz.columns(), *rot.columns(), f_words])
+
+
+class GcodePost(Postprocessor):
+    """Shared layout of the RS274 dialects."""
+
+    extension: ClassVar[str] = ".ngc"
+    angle_decimals: ClassVar[int] = 4
+    end_code: ClassVar[str] = "M2"
+
+    def write(self, request: PostRequest) -> bytes:
+        poses = poses_of(request, need_kinematics=True)
+        tcp = poses.tcp
+        table = block_table(poses, request, tcp=tcp)
+        motions = motion_blocks(table, poses.letters, angle_decimals=self.angle_decimals, inverse_time=not tcp)
+        tool = int(post_value(request, "tool_number", 1))
+        spindle = trim_number(float(post_value(request, "spindle", 12000.0)))
+        safe = f"{table.safe_z:.{LENGTH_DECIMALS}f}"
+        kin = poses.kinematics
+        assert kin is not None
+        mode = "part coordinates, TCP" if tcp else "joint coordinates, G93 inverse time"
+        head = [
+            *self.opening(request),
+            f"(machine {comment_text(kin.machine.name)}, chain {comment_text(kin.machine.chain)}: {mode})",
+            f"({comment_text(cutter_summary(request))}, tool {tool})",
+            "G17 G21 G40 G49 G80 G90 G94",
+            f"T{tool} M6",
+            f"S{spindle} M3",
+            *self.length_offset(tool, tcp, safe),  # ends with the retract to the safe height
+        ]
+        body = [motions[0], *(["G93"] if not tcp else []), *motions[1:]]
+        tail = [f"G0 Z{safe}", *(["G94"] if not tcp else []), *self.closing(tcp)]
+        return lines_bytes([*head, *body, *tail])
+
+    # ---- dialect hooks
+    def opening(self, request: PostRequest) -> list[str]:
+        raise NotImplementedError
+
+    def length_offset(self, tool: int, tcp: bool, safe: str) -> list[str]:
+        raise NotImplementedError
+
+    def closing(self, tcp: bool) -> list[str]:
+        raise NotImplementedError
+
+
+class LinuxcncPost(GcodePost):
+    """LinuxCNC (.ngc): G93 joint-space moves, or trt/TCP part coordinates; checked with ``rs274 -g``."""
+
+    name = "linuxcnc"
+    description = "LinuxCNC G-code (.ngc): G93 inverse-time joint moves, or part coordinates with TCP kinematics"
+    extension = ".ngc"
+    angle_decimals = 5
+
+    def opening(self, request):
+        number = int(post_value(request, "program_number", 1000))
+        return [f"(csfc program {number}: {comment_text(request.job_name)})"]
+
+    def length_offset(self, tool, tcp, safe):
+        # TCP comes from the INI's kinematics module; G43 is the ordinary length offset either way.
+        return [f"G43 H{tool}", f"G0 Z{safe}"]
+
+    def closing(self, tcp):
+        return ["M5", "M2"]
+
+
+class FanucPost(GcodePost):
+    """Fanuc-style G-code (.nc): G43.4 tool-centre-point control on TCP machines."""
+
+    name = "fanuc"
+    description = "Fanuc-style G-code (.nc): G43.4 TCP on TCP machines, else G93 inverse-time joint moves"
+    extension = ".nc"
+    angle_decimals = 4
+
+    def write(self, request: PostRequest) -> bytes:
+        return b"%\n" + super().write(request) + b"%\n"
+
+    def opening(self, request):
+        number = int(post_value(request, "program_number", 1000))
+        return [f"O{number:04d} ({comment_text(request.job_name).upper()[:32]})"]
+
+    def length_offset(self, tool, tcp, safe):
+        return [f"G0 {'G43.4' if tcp else 'G43'} H{tool} Z{safe}"]
+
+    def closing(self, tcp):
+        return ["G49", "M5", "M30"]
