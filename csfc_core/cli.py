@@ -162,8 +162,22 @@ def _summarise(result, written: list[Path]) -> None:
             f"{p['turns']} turns, {p['retracts']} retracts",
             markup=False,
         )
-    for stage in report.get("stages_not_available", []):
-        stdout.print(f"note: stage '{stage}' is not available in this version; stopped before it", markup=False)
+    if "kinematics" in report:
+        k, o = report["kinematics"], report["orientation"]
+        stdout.print(
+            f"orientation: lead {o['lead_deg'].get('min', 0):.1f}..{o['lead_deg'].get('max', 0):.1f} deg, "
+            f"{o['orientation_points_added']} points for smooth turns, {o['retilted_poses']} poses re-tilted; "
+            f"machine {k['machine']}: {k['points_added']} points for kinematic error",
+            markup=False,
+        )
+    verification = report.get("verification", {})
+    if verification.get("status") == "done":
+        stdout.print(
+            f"verified ({verification['verifier']}): max scallop {verification.get('max_scallop_mm', float('nan')):.4f} mm, "
+            f"max gouge {verification.get('max_gouge_mm', float('nan')):.4f} mm, "
+            f"uncut {100 * verification.get('uncut_fraction', float('nan')):.2f} %",
+            markup=False,
+        )
     stdout.print(f"wrote {len(written)} files to {written[0].parent if written else '-'}", markup=False)
 
 

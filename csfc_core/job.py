@@ -147,6 +147,38 @@ CORE_SECTIONS: dict[str, Section] = {
                         "Use `lead` exactly everywhere (an error where it would gouge) instead of max(lead, lambda_min).",
                         False,
                     ),
+                    Option(
+                        "max_axis_step",
+                        NUMBER,
+                        "Largest change of the tool axis between consecutive points; where a turn of the "
+                        "path would exceed it, intermediate orientations are inserted.",
+                        3.0,
+                        unit="deg",
+                        gt=0,
+                    ),
+                    Option(
+                        "gouge_check",
+                        BOOLEAN,
+                        "Check every pose's tool body against the surface near it and re-tilt poses that gouge.",
+                        True,
+                    ),
+                    Option(
+                        "gouge_tolerance",
+                        NUMBER,
+                        "Deepest allowed penetration of the tool body into the surface in the global gouge "
+                        "check (default: scallop / 20).",
+                        unit="mm",
+                        gt=0,
+                    ),
+                    Option(
+                        "max_lead",
+                        NUMBER,
+                        "Largest lead the automatic re-tilt may use before the job fails.",
+                        45.0,
+                        unit="deg",
+                        gt=0,
+                        lt=90,
+                    ),
                 ],
                 check=_check_orientation,
             ),
@@ -178,7 +210,17 @@ CORE_SECTIONS: dict[str, Section] = {
         Section(
             "machine",
             "The five-axis machine. `model` selects a machine plugin (or a machine TOML file).",
-            Schema([Option("model", STRING, "Machine model name.", "xyzac-trt")]),
+            Schema(
+                [
+                    Option(
+                        "model",
+                        STRING,
+                        "Machine model name (`csfc plugins` lists them), or a machine TOML file "
+                        '(short for `model = "file"`, `file = ...`).',
+                        "xyzac-trt",
+                    )
+                ]
+            ),
             plugin_key="model",
             plugin_kind="machine",
         ),
@@ -190,6 +232,14 @@ CORE_SECTIONS: dict[str, Section] = {
                     Option("formats", ListOf(STRING), "Postprocessor names, one program each.", ["linuxcnc"]),
                     Option("feed", NUMBER, "Cutting feed rate.", 1000.0, unit="mm/min", gt=0),
                     Option("plunge_feed", NUMBER, "Feed rate of plunge and retract moves.", 300.0, unit="mm/min", gt=0),
+                    Option(
+                        "rotary_feed",
+                        NUMBER,
+                        "Feed rate of moves that only turn the rotary axes.",
+                        3600.0,
+                        unit="deg/min",
+                        gt=0,
+                    ),
                     Option("spindle", NUMBER, "Spindle speed.", 12000.0, unit="rpm", gt=0),
                     Option("safe_height", NUMBER, "Clearance above the highest point of the part.", 10.0, unit="mm", gt=0),
                     Option("tool_number", INTEGER, "Tool number for the tool change.", 1, ge=0),
@@ -257,6 +307,16 @@ class Job:
         return self.sections["tolerance"]["scallop"]
 
     @property
+    def kinematic_tolerance(self) -> float:
+        value = self.sections["tolerance"]["kinematic"]
+        return value if value is not None else self.scallop
+
+    @property
+    def gouge_tolerance(self) -> float:
+        value = self.sections["orientation"]["gouge_tolerance"]
+        return value if value is not None else self.scallop / 20.0
+
+    @property
     def chord_tolerance(self) -> float:
         chord = self.sections["tolerance"]["chord"]
         return chord if chord is not None else self.scallop / 10.0
@@ -317,6 +377,9 @@ def _validate_section(
     section: Section, table: dict[str, Any], source: str, base_dir: Path, registry: Registry, *, present: bool
 ) -> dict[str, Any]:
     schema = section.schema
+    if section.name == "machine" and str(table.get("model", "")).endswith(".toml"):
+        # A machine file named directly: the `file` machine plugin reads it.
+        table = {**table, "model": "file", "file": table["model"]}
     if section.plugin_key is not None and section.plugin_kind is not None:
         selector = schema.validate(
             {k: v for k, v in table.items() if k == section.plugin_key},

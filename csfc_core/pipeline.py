@@ -15,11 +15,21 @@ from typing import Any
 
 import numpy as np
 
-from .errors import NotAvailableError
+from .errors import InputError, NotAvailableError
 from .geometry import Surface
-from .interfaces import CutterModel, GridRequest, LoadContext, PathRequest, Progress, no_progress
+from .interfaces import (
+    CutterModel,
+    GridRequest,
+    Kinematics,
+    LoadContext,
+    PathRequest,
+    PostRequest,
+    Progress,
+    VerifyRequest,
+    no_progress,
+)
 from .job import Job
-from .model import Grid, Toolpath
+from .model import Grid, MoveKind, Toolpath
 from .output import OutputSet, npz_bytes
 from .region import Region
 from .registry import Registry
@@ -136,6 +146,109 @@ def make_path(setup: Setup, grid: Grid, registry: Registry, progress: Progress =
     return strategy.plan(request)
 
 
+# ------------------------------------------------------- orientation and post
+def build_kinematics(setup: Setup, registry: Registry) -> Kinematics:
+    """The job's machine (``[machine]``, default model ``xyzac-trt``)."""
+    job = setup.job
+    options = dict(job.plugin_options("machine"))
+    if "tool_length" in options and "tool_length" not in job.raw.get("machine", {}):
+        options["tool_length"] = setup.cutter.cutter.length  # head chains pivot about the spindle
+    model = registry.load("machine", job.plugin_name("machine"))()
+    return model.build(options, LoadContext(source=job.source, base_dir=job.base_dir, section="machine"))
+
+
+def _located(job: Job, exc: InputError) -> InputError:
+    return exc.located(source=job.source)
+
+
+def orient_and_refine(setup: Setup, path: Toolpath, registry: Registry, report: dict[str, Any]):
+    """Orient the CC path (lead, tilt, smoothing, gouge check), then bound the kinematic error."""
+    from .kinematic import limit_kinematic_error
+    from .orient import Orienter, OrientOptions, orient_path
+
+    job = setup.job
+    o = job["orientation"]
+    options = OrientOptions(
+        max_axis_step_deg=o["max_axis_step"],
+        gouge_check=o["gouge_check"],
+        gouge_tolerance_mm=job.gouge_tolerance,
+        max_lead_deg=o["max_lead"],
+    )
+    try:
+        oriented = orient_path(path, setup.surface, setup.region, setup.strip, setup.cutter, options, source=job.source)
+        kin = build_kinematics(setup, registry)
+        orienter = Orienter(setup.surface, setup.strip, setup.cutter, options, job.source)
+        refined, joints, kin_report = limit_kinematic_error(oriented, kin, orienter, job.kinematic_tolerance)
+    except InputError as exc:
+        raise _located(job, exc) from None
+    on = np.isfinite(refined.lead_rad)
+    steps = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", refined.axes[:-1], refined.axes[1:]), -1, 1)))
+    feed = refined.kinds[1:] == MoveKind.FEED
+    report["orientation"] = {
+        "lead_deg": _stats(np.degrees(refined.lead_rad[on])),
+        "tilt_deg": _stats(np.degrees(refined.tilt_rad[on])),
+        "max_axis_step_deg": float(steps[feed].max(initial=0.0)),
+        "orientation_points_added": int(oriented.info.get("orientation_points_added", 0)),
+        "retilted_poses": int(oriented.info.get("retilted_poses", 0)),
+    }
+    report["kinematics"] = {"machine": kin.machine.name, "chain": kin.machine.chain, **kin_report}
+    report["cl_path"] = refined.metrics()
+    return refined, joints, kin
+
+
+def _stats(x: np.ndarray) -> dict[str, float]:
+    if x.size == 0:
+        return {}
+    return {"min": float(x.min()), "mean": float(x.mean()), "max": float(x.max())}
+
+
+def write_programs(setup: Setup, result: "RunResult", registry: Registry) -> None:
+    """``toolpath.cl`` (APT CLDATA, always) and one program per ``[post] formats`` entry."""
+    job = setup.job
+    request = PostRequest(
+        toolpath=result.path,
+        cutter=setup.cutter.cutter,
+        kinematics=result.kinematics,
+        post=job["post"],
+        job_name=job.name,
+    )
+    formats = ["apt-cl"] + [f for f in job["post"]["formats"] if f != "apt-cl"]
+    programs = []
+    for name in formats:
+        post = registry.load("post", name)()
+        try:
+            data = post.write(request)
+        except InputError as exc:
+            raise _located(job, exc) from None
+        filename = "toolpath.cl" if name == "apt-cl" else f"{job.name}{post.extension}"
+        result.outputs.add(filename, data)
+        programs.append({"format": name, "file": filename})
+    result.report["programs"] = programs
+
+
+def verify_result(setup: Setup, result: "RunResult", registry: Registry, progress: Progress) -> None:
+    """Virtual machining with the first installed verifier (``nbuffer`` preferred)."""
+    names = registry.names("verifier")
+    if not names:
+        result.report["verification"] = {"status": "no verifier installed"}
+        return
+    name = "nbuffer" if "nbuffer" in names else names[0]
+    verifier = registry.load("verifier", name)()
+    request = VerifyRequest(
+        surface=setup.surface,
+        region=setup.region,
+        cutter=setup.cutter.cutter,
+        toolpath=result.path,
+        scallop=setup.job.scallop,
+        progress=progress,
+    )
+    report = verifier.verify(request)
+    png = report.pop("png", None)
+    if isinstance(png, (bytes, bytearray)):
+        result.outputs.add("scallop.png", bytes(png))
+    result.report["verification"] = {"verifier": name, "status": "done", **report}
+
+
 # --------------------------------------------------------------------- files
 def toolpath_csv(path: Toolpath) -> str:
     """The CC path as CSV, one row per point, fixed precision (reproducible)."""
@@ -160,6 +273,8 @@ class RunResult:
     setup: Setup
     grid: Grid | None = None
     path: Toolpath | None = None
+    joints: Any = None
+    kinematics: Any = None
     report: dict[str, Any] = field(default_factory=dict)
     timing: dict[str, float] = field(default_factory=dict)
     outputs: OutputSet = field(default_factory=OutputSet)
@@ -219,14 +334,24 @@ def run_job(
 
             result.outputs.add("toolpath.png", plotting.path_png(setup.surface, setup.region, path, title=f"{job.name}: {job.plugin_name('grid')} + {job.plugin_name('path')}"))
 
-    skipped = [s for s in STAGES[2 : last + 1]]
-    if skipped:
-        if until is not None and until in skipped:
-            # Asked for explicitly: say so rather than stop silently early.
-            _optional_core("orient", "tool orientation along the path (the orient stage)")
-        result.report["stages_not_available"] = skipped
+    if last >= STAGES.index("orient"):
+        clock = time.perf_counter()
+        result.path, result.joints, kin = orient_and_refine(setup, result.path, registry, result.report)
+        result.kinematics = kin
+        result.timing["orient_s"] = time.perf_counter() - clock
+
+    if last >= STAGES.index("post"):
+        clock = time.perf_counter()
+        write_programs(setup, result, registry)
+        result.timing["post_s"] = time.perf_counter() - clock
+
     result.report["job"] = job.name
-    result.report["verified"] = False if not verify else "verifier not available"
+    if last >= STAGES.index("post") and verify:
+        clock = time.perf_counter()
+        verify_result(setup, result, registry, progress)
+        result.timing["verify_s"] = time.perf_counter() - clock
+    else:
+        result.report["verification"] = {"status": "skipped"}
     result.outputs.add_json("report.json", result.report)
     result.outputs.add_json("timing.json", result.timing)
     return result

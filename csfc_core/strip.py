@@ -1,0 +1,395 @@
+"""The machining strip of one surface, cutter and scallop tolerance (paper §2.4-2.5).
+
+:class:`StripModel` answers, at cutter-contact points ``S(u, v)`` and feed
+directions, the questions every grid and path is judged by: how the tool
+leans (:meth:`StripModel.orientation`), how wide a strip one pass machines
+(:meth:`StripModel.width`), which feed gives the widest strip
+(:meth:`StripModel.best_direction`) and how far apart two neighbouring tracks
+may be (:meth:`StripModel.spacing_limit`, the paper's ``T(n, m)``).
+
+The physics is the cutter plugin's (:class:`~csfc_core.interfaces.CutterModel`);
+this module supplies the surface side: the local frame (``x_l`` = feed
+projected onto the tangent plane, ``z_l`` = normal, ``y_l = z_l x x_l``), the
+signed normal curvature across the feed (in ``y_l``; positive = concave) and
+the largest concave principal curvature ``k_max = max(k1, 0)`` that sets the
+gouge-free inclination ``lam_min = cutter.min_lead(k_max)`` (``asin(r k_max)``
+for a flat end). The lead is ``max(lead0, lam_min)`` unless it is fixed.
+
+Examples
+--------
+A plane and a flat-end cutter of radius 3 mm at 5 degrees lead: the strip is
+``2 r sqrt(1 - s^2)`` with ``s = 1 - h / (r sin lam)``.
+
+>>> import numpy as np
+>>> from csfc_core.geometry import Derivatives, Surface
+>>> from csfc_cutters.flat import FlatCutter
+>>> from csfc_core.model import Cutter
+>>> class Plane(Surface):
+...     domain = ((0.0, 100.0), (0.0, 100.0))
+...     def derivatives(self, u, v, order=2):
+...         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+...         o, l = np.zeros_like(u), np.ones_like(u)
+...         S = np.stack([u, v, o], -1)
+...         Z = np.stack([o, o, o], -1)
+...         return Derivatives(S, np.stack([l, o, o], -1), np.stack([o, l, o], -1), Z, Z, Z)
+>>> strip = StripModel(Plane(), FlatCutter(Cutter("flat", 3.0)), 0.1, lead_deg=5.0)
+>>> round(float(strip.width(50.0, 50.0, [1.0, 0.0, 0.0])), 3)
+4.719
+>>> feed, w = strip.best_direction(50.0, 50.0)
+>>> round(float(w), 3)
+4.719
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING, Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InputError
+from .geometry import LocalGeometry, Surface
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .interfaces import CutterModel
+
+FloatArray = NDArray[np.float64]
+
+#: Golden-section iterations refining the sampled best feed angle (bracket x 0.618^n).
+GOLDEN_ITERATIONS = 16
+_GOLD = (math.sqrt(5.0) - 1.0) / 2.0
+#: Points per work item of a large batch, and the batch size worth threading.
+#: numpy releases the GIL in its loops, so threads use every core. A surface
+#: whose evaluation is not thread-safe sets ``thread_safe = False``.
+CHUNK_POINTS = 32768
+BEST_CHUNK = 2048
+
+
+def _threads() -> int:
+    try:
+        wanted = int(os.environ.get("CSFC_THREADS", "0"))
+    except ValueError:
+        wanted = 0
+    return max(1, min(wanted or (os.cpu_count() or 1), 8))
+
+
+THREADS = _threads()
+_pool: ThreadPoolExecutor | None = None
+
+
+def _forget_pool() -> None:
+    global _pool
+    _pool = None  # a forked child has none of the parent's threads
+
+
+os.register_at_fork(after_in_child=_forget_pool)
+
+
+def _in_chunks(fn: Callable[..., tuple], n: int, chunk: int, *arrays: FloatArray, threads: bool = True) -> tuple:
+    """``fn(*arrays)`` over chunks of the leading axis, run on threads; results concatenated."""
+    global _pool
+    if n <= chunk or THREADS == 1 or not threads:
+        return fn(*arrays)
+    if _pool is None:
+        _pool = ThreadPoolExecutor(THREADS, thread_name_prefix="csfc-strip")
+    parts = list(_pool.map(lambda s: fn(*(a[s] for a in arrays)), [slice(i, i + chunk) for i in range(0, n, chunk)]))
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(len(parts[0])))
+
+
+def _unit(a: FloatArray) -> FloatArray:
+    length = np.linalg.norm(a, axis=-1, keepdims=True)
+    return a / np.where(length > 1e-300, length, np.nan)
+
+
+def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def largest_curvature(g: LocalGeometry) -> FloatArray:
+    """The larger principal curvature ``k1 = H + sqrt(H^2 - K)`` (1/mm)."""
+    det_i = g.E * g.G - g.F * g.F
+    H = (g.E * g.N - 2 * g.F * g.M + g.G * g.L) / (2 * det_i)
+    K = (g.L * g.N - g.M * g.M) / det_i
+    return H + np.sqrt(np.maximum(H * H - K, 0.0))
+
+
+class StripModel:
+    """Scallop-driven machining strip for one surface, cutter and tolerance.
+
+    Parameters
+    ----------
+    surface : Surface
+        The part surface; its normal points to the tool side.
+    cutter : CutterModel
+        The cutter physics (flat, ball, bull or a third-party plugin).
+    scallop : float
+        Largest allowed scallop height ``h`` (mm), > 0.
+    lead_deg : float
+        Default inclination ``lam0`` in degrees, in [0, 90). The paper
+        recommends a small non-zero lead; the job default is 1 degree.
+    tilt_deg : float
+        Tilt ``om`` about the normal in degrees, in (-90, 90); default 0,
+        which gives the widest flat-end strip.
+    fixed_lead : bool
+        Use ``lam0`` everywhere instead of ``max(lam0, lam_min)``; then
+        :meth:`check_gouge_free` reports the places where it would gouge.
+    source : str, optional
+        The job file named in error messages.
+    """
+
+    def __init__(
+        self,
+        surface: Surface,
+        cutter: "CutterModel",
+        scallop: float,
+        lead_deg: float = 1.0,
+        tilt_deg: float = 0.0,
+        fixed_lead: bool = False,
+        *,
+        source: str | None = None,
+    ):
+        if not (math.isfinite(scallop) and scallop > 0):
+            raise InputError(f"must be > 0, got {scallop:g}", source=source, field="tolerance.scallop")
+        if not (0.0 <= lead_deg < 90.0):
+            raise InputError(f"must be in [0, 90) degrees, got {lead_deg:g}", source=source, field="orientation.lead")
+        if not (-90.0 < tilt_deg < 90.0):
+            raise InputError(f"must be in (-90, 90) degrees, got {tilt_deg:g}", source=source, field="orientation.tilt")
+        self.surface = surface
+        self.cutter = cutter
+        self.scallop = float(scallop)
+        self.lead0_rad = math.radians(lead_deg)
+        self.tilt_rad = math.radians(tilt_deg)
+        self.fixed_lead = bool(fixed_lead)
+        self.source = source
+        self._threads = bool(getattr(surface, "thread_safe", True))
+
+    def __repr__(self) -> str:
+        return (
+            f"StripModel({type(self.cutter).__name__}(r={self.cutter.cutter.radius:g}), h={self.scallop:g}, "
+            f"lead={math.degrees(self.lead0_rad):g} deg{' fixed' if self.fixed_lead else ''}, "
+            f"tilt={math.degrees(self.tilt_rad):g} deg)"
+        )
+
+    # ------------------------------------------------------------ geometry
+    def geometry(self, u: ArrayLike, v: ArrayLike) -> LocalGeometry:
+        """Derivatives, normal and fundamental forms at (u, v) (one evaluation)."""
+        return self.surface.fundamental_forms(u, v)
+
+    def _lead_from(self, g: LocalGeometry) -> FloatArray:
+        k_max = np.maximum(largest_curvature(g), 0.0)
+        if self.fixed_lead:
+            return np.where(np.isfinite(k_max), self.lead0_rad, np.nan)
+        # np.maximum propagates NaN: no gouge-free lead, no strip.
+        return np.maximum(self.lead0_rad, self.cutter.min_lead(k_max))
+
+    def _halfwidths_from(self, g: LocalGeometry, feed: FloatArray, lead: FloatArray):
+        x = feed - _dot(feed, g.n)[..., None] * g.n
+        y = np.cross(g.n, _unit(x))
+        kappa = g.normal_curvature_3d(y)
+        return self.cutter.strip_halfwidths(kappa, self.scallop, lead, np.full_like(lead, self.tilt_rad))
+
+    @staticmethod
+    def _broadcast(u: ArrayLike, v: ArrayLike, vec: ArrayLike):
+        vec = np.asarray(vec, dtype=float)
+        u, v, _ = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float), vec[..., 0])
+        return u, v, np.broadcast_to(vec, u.shape + (3,))
+
+    # ----------------------------------------------------------- orientation
+    def min_lead(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
+        """Gouge-free inclination ``lam_min`` (rad) at (u, v); NaN where none exists."""
+        g = self.geometry(u, v)
+        return self.cutter.min_lead(np.maximum(largest_curvature(g), 0.0))
+
+    def orientation(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """(lead, tilt) in radians: ``lead = max(lam0, lam_min)`` (``lam0`` if fixed).
+
+        The lead does not depend on the feed (``k_max`` is the largest
+        curvature over all directions); ``feed`` only sets the shape.
+        """
+        u, v, _ = self._broadcast(u, v, feed)
+        lead = self._lead_from(self.geometry(u, v))
+        return lead, np.full_like(lead, self.tilt_rad)
+
+    def pose(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(tips, axes, lead, tilt): the CL points and unit tool axes for CC points and feeds."""
+        u, v, feed = self._broadcast(u, v, feed)
+        g = self.geometry(u, v)
+        lead = self._lead_from(g)
+        tilt = np.full_like(lead, self.tilt_rad)
+        tips, axes = self.cutter.tool_pose(g.d.S, g.n, feed, lead, tilt)
+        return tips, axes, lead, tilt
+
+    def gouge_free_radius(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
+        """Largest cutter radius that fits the surface at (u, v): ``1 / k_max`` (inf if convex)."""
+        k = largest_curvature(self.geometry(u, v))
+        with np.errstate(divide="ignore"):
+            return np.where(k > 0, 1.0 / np.where(k > 0, k, 1.0), np.inf)
+
+    def check_gouge_free(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
+        """Raise :class:`InputError` where the cutter must gouge; else return the leads (rad).
+
+        Gouging is unavoidable where the concave radius is not larger than the
+        cutter's (``cutter.min_lead`` is NaN), and with ``fixed_lead`` wherever
+        ``lam0 < lam_min``. The message names the first such (u, v), how many
+        points are affected, and a tool radius that would fit.
+        """
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        g = self.geometry(u, v)
+        k = largest_curvature(g)
+        known = np.isfinite(k)
+        lam_min = self.cutter.min_lead(np.maximum(k, 0.0))
+        radius = self.cutter.cutter.radius
+        impossible = known & np.isnan(lam_min)
+        if impossible.any():
+            where = np.flatnonzero(impossible.ravel())
+            worst = where[np.argmax(k.ravel()[where])]
+            first = where[0]
+            raise InputError(
+                f"the cutter gouges at (u, v) = ({u.ravel()[first]:.6g}, {v.ravel()[first]:.6g}) whatever its "
+                f"inclination: the surface is concave there with radius {1.0 / k.ravel()[first]:.4g} mm, not larger "
+                f"than the cutter radius {radius:g} mm ({where.size} of {u.size} points; tightest radius "
+                f"{1.0 / k.ravel()[worst]:.4g} mm at ({u.ravel()[worst]:.6g}, {v.ravel()[worst]:.6g})); use a tool "
+                f"radius below {1.0 / k.ravel()[worst]:.4g} mm",
+                source=self.source,
+                field="cutter.radius",
+            )
+        if self.fixed_lead:
+            short = known & (lam_min > self.lead0_rad + 1e-12)
+            if short.any():
+                where = np.flatnonzero(short.ravel())
+                first = where[0]
+                need = np.degrees(np.nanmax(lam_min.ravel()[where]))
+                raise InputError(
+                    f"the fixed lead of {math.degrees(self.lead0_rad):g} degrees gouges at (u, v) = "
+                    f"({u.ravel()[first]:.6g}, {v.ravel()[first]:.6g}), which needs "
+                    f"{math.degrees(lam_min.ravel()[first]):.3g} degrees ({where.size} of {u.size} points, up to "
+                    f"{need:.3g} degrees); set fixed_lead = false, a lead of at least {need:.3g} degrees, or use a "
+                    f"smaller tool",
+                    source=self.source,
+                    field="orientation.lead",
+                )
+        return self._lead_from(g)
+
+    # ----------------------------------------------------------------- widths
+    def halfwidths(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Left (+y_l) and right strip widths (mm) for 3-D feed vectors."""
+        u, v, feed = self._broadcast(u, v, feed)
+        shape = u.shape
+        wl, wr = _in_chunks(
+            self._halfwidths_flat, u.size, CHUNK_POINTS, u.ravel(), v.ravel(), feed.reshape(-1, 3), threads=self._threads
+        )
+        return wl.reshape(shape), wr.reshape(shape)
+
+    def _halfwidths_flat(self, u: FloatArray, v: FloatArray, feed: FloatArray) -> tuple[FloatArray, FloatArray]:
+        g = self.geometry(u, v)
+        return self._halfwidths_from(g, feed, self._lead_from(g))
+
+    def width(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> FloatArray:
+        """Total strip width ``w = w_l + w_r`` (mm); ``feed`` (..., 3) is projected
+        onto the tangent plane (a feed along the normal gives NaN)."""
+        wl, wr = self.halfwidths(u, v, feed)
+        return wl + wr
+
+    def width_uv(self, u: ArrayLike, v: ArrayLike, du: ArrayLike, dv: ArrayLike) -> FloatArray:
+        """:meth:`width` for the feed ``du Su + dv Sv`` given in parameter space."""
+        u, v, du, dv = np.broadcast_arrays(*(np.asarray(a, float) for a in (u, v, du, dv)))
+        (w,) = _in_chunks(
+            self._width_uv_flat, u.size, CHUNK_POINTS, u.ravel(), v.ravel(), du.ravel(), dv.ravel(), threads=self._threads
+        )
+        return w.reshape(u.shape)
+
+    def _width_uv_flat(self, u, v, du, dv) -> tuple[FloatArray]:
+        g = self.geometry(u, v)
+        feed = du[..., None] * g.d.Su + dv[..., None] * g.d.Sv
+        wl, wr = self._halfwidths_from(g, feed, self._lead_from(g))
+        return (wl + wr,)
+
+    def chord(self, uv_a: ArrayLike, uv_b: ArrayLike) -> FloatArray:
+        """``W(n, m) = |S(a) - S(b)|`` (mm) for (..., 2) parameter arrays."""
+        a, b = np.asarray(uv_a, float), np.asarray(uv_b, float)
+        return np.linalg.norm(self.surface.point(b[..., 0], b[..., 1]) - self.surface.point(a[..., 0], a[..., 1]), axis=-1)
+
+    def spacing_limit(self, uv_a: ArrayLike, uv_b: ArrayLike) -> FloatArray:
+        """The paper's ``T(n, m)``: strip width at the parametric midpoint of a and b
+        for the feed perpendicular (in the tangent plane there) to the chord
+        ``S(b) - S(a)``, i.e. the largest allowed distance between the tracks
+        through a and b. NaN for coincident nodes."""
+        a, b = np.asarray(uv_a, float), np.asarray(uv_b, float)
+        chord = self.surface.point(b[..., 0], b[..., 1]) - self.surface.point(a[..., 0], a[..., 1])
+        m = 0.5 * (a + b)
+        g = self.geometry(m[..., 0], m[..., 1])
+        feed = np.cross(g.n, chord)  # tangent and perpendicular to the chord
+        wl, wr = self._halfwidths_from(g, feed, self._lead_from(g))
+        return wl + wr
+
+    # ----------------------------------------------------------- best feed
+    def best_direction(self, u: ArrayLike, v: ArrayLike, samples: int = 72) -> tuple[FloatArray, FloatArray]:
+        """Feed direction giving the widest strip, and that width ``w_max`` (mm).
+
+        The feed angle is sampled at ``samples`` angles over half a turn
+        (``w`` has period pi: reversing the feed swaps left and right),
+        plus both principal directions; the best candidate is refined by a
+        golden-section search over one sampling step on either side.
+        Returns the unit 3-D feed (..., 3) and ``w_max`` (...).
+        """
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        feed, w_best = _in_chunks(
+            lambda a, b: self._best_flat(a, b, samples), u.size, BEST_CHUNK, u.ravel(), v.ravel(), threads=self._threads
+        )
+        return feed.reshape(u.shape + (3,)), w_best.reshape(u.shape)
+
+    def _best_flat(self, u: FloatArray, v: FloatArray, samples: int) -> tuple[FloatArray, FloatArray]:
+        g = self.geometry(u, v)
+        n = g.n
+        e1 = _unit(g.d.Su)
+        e2 = np.cross(n, e1)
+        # Second fundamental form in the orthonormal tangent basis (e1, e2).
+        a = g.normal_curvature_3d(e1)
+        c = g.normal_curvature_3d(e2)
+        b = g.normal_curvature_3d(e1 + e2) - 0.5 * (a + c)
+        lead = self._lead_from(g)
+        tilt = np.full_like(lead, self.tilt_rad)
+        # Principal directions: tan(2 phi) = -2b / (c - a) extremises kappa across the feed.
+        phi_p = 0.5 * np.arctan2(-2.0 * b, c - a)
+        phis = np.concatenate(
+            [np.broadcast_to(np.arange(samples) * (np.pi / samples), (len(lead), samples)),
+             np.stack([phi_p, phi_p + 0.5 * np.pi], -1)],
+            axis=1,
+        )
+
+        def w(phi: FloatArray) -> FloatArray:
+            s, co = np.sin(phi), np.cos(phi)
+            kappa = a[:, None] * s * s - 2.0 * b[:, None] * s * co + c[:, None] * co * co
+            wl, wr = self.cutter.strip_halfwidths(
+                kappa, self.scallop, np.broadcast_to(lead[:, None], phi.shape), np.broadcast_to(tilt[:, None], phi.shape)
+            )
+            return np.where(np.isnan(wl + wr), -np.inf, wl + wr)
+
+        values = w(phis)
+        best = np.argmax(values, axis=1)
+        rows = np.arange(len(lead))
+        phi_best, w_best = phis[rows, best], values[rows, best]
+        # Golden section on [phi - step, phi + step].
+        step = np.pi / samples
+        lo, hi = phi_best - step, phi_best + step
+        x1, x2 = hi - _GOLD * (hi - lo), lo + _GOLD * (hi - lo)
+        f1, f2 = w(x1[:, None])[:, 0], w(x2[:, None])[:, 0]
+        for _ in range(GOLDEN_ITERATIONS):
+            left = f1 >= f2
+            lo, hi = np.where(left, lo, x1), np.where(left, x2, hi)
+            x_new = np.where(left, hi - _GOLD * (hi - lo), lo + _GOLD * (hi - lo))
+            f_new = w(x_new[:, None])[:, 0]
+            x1, x2, f1, f2 = (
+                np.where(left, x_new, x2),
+                np.where(left, x1, x_new),
+                np.where(left, f_new, f2),
+                np.where(left, f1, f_new),
+            )
+        for x, f in ((x1, f1), (x2, f2)):
+            better = f > w_best
+            phi_best, w_best = np.where(better, x, phi_best), np.where(better, f, w_best)
+        feed = np.cos(phi_best)[:, None] * e1 + np.sin(phi_best)[:, None] * e2
+        return feed, np.where(np.isfinite(w_best), w_best, np.nan)
