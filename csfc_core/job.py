@@ -248,6 +248,19 @@ CORE_SECTIONS: dict[str, Section] = {
             ),
         ),
         Section(
+            "verify",
+            "Virtual machining of the result at the end of `csfc run` (and in `csfc verify`). "
+            "`verifier` selects the verifier plugin; its options follow.",
+            Schema(
+                [
+                    Option("verifier", STRING, "Verifier plugin name.", "nbuffer"),
+                    Option("enabled", BOOLEAN, "Verify at the end of `csfc run` (same as omitting --no-verify).", True),
+                ]
+            ),
+            plugin_key="verifier",
+            plugin_kind="verifier",
+        ),
+        Section(
             "output",
             "What `csfc run` writes besides the tool path.",
             Schema(

@@ -57,13 +57,30 @@ def _angle(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 class Orienter:
-    """Orients CC points of one job: ``pose(uv, feed)`` -> tips, axes, lead, tilt."""
+    """Orients CC points of one job: ``pose(uv, feed)`` -> points, normals, feed, tips, axes, lead, tilt.
 
-    def __init__(self, surface: Surface, strip: Any, cutter: CutterModel, options: OrientOptions, source: str = "job"):
+    With the gouge check on, every pose is checked against surface samples
+    near it and re-tilted (lead raised by ``retilt_step``) until it is clear.
+    """
+
+    def __init__(
+        self,
+        surface: Surface,
+        strip: Any,
+        cutter: CutterModel,
+        options: OrientOptions,
+        source: str = "job",
+        region: Region | None = None,
+    ):
         self.surface, self.strip, self.cutter, self.options, self.source = surface, strip, cutter, options, source
+        self.retilted = 0
+        self._tree = None
+        if options.gouge_check:
+            self._samples, self._uv, self._box = _surface_samples(surface, region, spacing=min(cutter.cutter.radius / 4.0, 1.0))
+            self._tree = cKDTree(self._samples)
+            self._tool_points = self._bottom_points(cutter.cutter)
 
-    def pose(self, uv: FloatArray, feed: FloatArray, extra_lead: FloatArray | None = None):
-        """Orientation of CC points ``uv`` (N, 2) with 3-D feed directions (N, 3)."""
+    def _raw_pose(self, uv: FloatArray, feed: FloatArray, extra_lead: FloatArray | None = None):
         u, v = uv[:, 0], uv[:, 1]
         d = self.surface.derivatives(u, v, order=1)
         normal = _unit(np.cross(d.Su, d.Sv))
@@ -76,6 +93,93 @@ class Orienter:
         tips, axes = self.cutter.tool_pose(d.S, normal, feed, lead, tilt)
         return d.S, normal, feed, tips, axes, lead, tilt
 
+    def pose(self, uv: FloatArray, feed: FloatArray):
+        """Gouge-free orientation of CC points ``uv`` (N, 2) with 3-D feed directions (N, 3)."""
+        out = list(self._raw_pose(uv, feed))
+        if self._tree is None or len(uv) == 0:
+            return tuple(out)
+        opts = self.options
+        bad = np.flatnonzero(self.gouge_depth(out[3], out[4]) > opts.gouge_tolerance_mm)
+        self.retilted += len(bad)
+        extra = np.zeros(len(uv))
+        step, limit = np.radians(opts.retilt_step_deg), np.radians(opts.max_lead_deg)
+        while len(bad):
+            too_far = bad[out[5][bad] + step > limit]
+            if len(too_far):
+                u, v = uv[too_far[0]]
+                r = self.cutter.cutter.radius
+                raise InputError(
+                    f"the tool gouges the surface near u={u:.4g}, v={v:.4g} at every lead up to "
+                    f"{opts.max_lead_deg:g} deg; use a smaller cutter radius than {r:g} mm",
+                    source=self.source,
+                    field="cutter.radius",
+                )
+            extra[bad] += step
+            fixed = self._raw_pose(uv[bad], feed[bad], extra_lead=extra[bad])
+            for column, value in zip(out, fixed):
+                column[bad] = value
+            bad = bad[self.gouge_depth(out[3][bad], out[4][bad]) > opts.gouge_tolerance_mm]
+        return tuple(out)
+
+    def gouge_depth(self, tips: FloatArray, axes: FloatArray) -> FloatArray:
+        """Deepest penetration of the tool's lower surface into the design surface at each pose (mm).
+
+        Points on the tool's bottom (rings of the flat disc, the corner torus or
+        the ball) are measured against the nearest surface sample along that
+        sample's normal - a thin rim crescent that a point-in-tool test on
+        sparse samples would miss is caught this way.
+        """
+        e1 = _unit(np.cross(axes, np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])))
+        e2 = np.cross(axes, e1)
+        rho, z, cos_t, sin_t = self._tool_points
+        P = (
+            tips[:, None, :]
+            + (rho * cos_t)[None, :, None] * e1[:, None, :]
+            + (rho * sin_t)[None, :, None] * e2[:, None, :]
+            + z[None, :, None] * axes[:, None, :]
+        )
+        P = P.reshape(-1, 3)
+        _, nearest = self._tree.query(P)
+        d = self._distance_above(P, self._uv[nearest])
+        return (-d).reshape(len(tips), -1).max(axis=1)
+
+    def _distance_above(self, P: FloatArray, uv: FloatArray) -> FloatArray:
+        """Signed distance of points above the surface, by Gauss-Newton foot points from ``uv``.
+
+        Points whose foot point falls off the sampled parameter box (tool
+        overhanging the part's edge) count as clear.
+        """
+        (u0, v0), (u1, v1) = self._box
+        uv = uv.copy()
+        for _ in range(3):
+            dv = self.surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+            r = P - dv.S
+            E, F, G = (np.einsum("ij,ij->i", a, b) for a, b in ((dv.Su, dv.Su), (dv.Su, dv.Sv), (dv.Sv, dv.Sv)))
+            a, b = np.einsum("ij,ij->i", r, dv.Su), np.einsum("ij,ij->i", r, dv.Sv)
+            det = E * G - F * F
+            uv[:, 0] += (G * a - F * b) / det
+            uv[:, 1] += (E * b - F * a) / det
+        off_edge = (uv[:, 0] < u0) | (uv[:, 0] > u1) | (uv[:, 1] < v0) | (uv[:, 1] > v1)
+        uv[:, 0] = np.clip(uv[:, 0], u0, u1)
+        uv[:, 1] = np.clip(uv[:, 1], v0, v1)
+        dv = self.surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+        d = np.einsum("ij,ij->i", P - dv.S, _unit(np.cross(dv.Su, dv.Sv)))
+        return np.where(off_edge, np.inf, d)
+
+    @staticmethod
+    def _bottom_points(cutter: Cutter) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(rho, z, cos, sin) of points on the tool's lower surface, in the tool frame."""
+        r, rc = cutter.radius, min(cutter.corner_radius, cutter.radius)
+        flat = r - rc
+        profile = [(flat * f, 0.0) for f in (0.25, 0.5, 0.75, 1.0) if flat > 0]
+        for phi in np.linspace(0.0, np.pi / 2, 7)[1:] if rc > 0 else []:
+            profile.append((flat + rc * np.sin(phi), rc * (1 - np.cos(phi))))
+        theta = np.linspace(0.0, 2 * np.pi, 73)[:-1]
+        rho = np.repeat([p[0] for p in profile], len(theta))
+        z = np.repeat([p[1] for p in profile], len(theta))
+        t = np.tile(theta, len(profile))
+        return rho, z, np.cos(t), np.sin(t)
+
 
 def orient_path(
     path: Toolpath,
@@ -85,9 +189,10 @@ def orient_path(
     cutter: CutterModel,
     options: OrientOptions = OrientOptions(),
     source: str = "job",
+    orienter: Orienter | None = None,
 ) -> Toolpath:
     """Return ``path`` with tips, axes, lead and tilt for every point."""
-    orienter = Orienter(surface, strip, cutter, options, source)
+    orienter = orienter or Orienter(surface, strip, cutter, options, source, region)
     on = np.all(np.isfinite(path.uv), axis=1)
     if not np.any(on):
         raise InputError("the path has no point on the surface", source=source, field="path")
@@ -100,13 +205,15 @@ def orient_path(
     L = np.full(len(path), np.nan)
     W = np.full(len(path), np.nan)
     T[on], A[on], L[on], W[on] = tips, axes, lead, tilt
-    retilted = 0
-    if options.gouge_check:
-        retilted = _fix_gouges(path, on, orienter, region, T, A, L, W)
     _orient_air_moves(path, on, T, A)
     out = path.with_orientation(A, T, L, W)
-    out.info = {**path.info, "retilted_poses": retilted}
+    out.info = {**path.info, "retilted_poses": int(np.count_nonzero(L[on] > _planned_lead(orienter, path, on) + 1e-9))}
     return out
+
+
+def _planned_lead(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_]) -> FloatArray:
+    lead, _ = orienter.strip.orientation(path.uv[on, 0], path.uv[on, 1], path.feed[on])
+    return np.asarray(lead, float)
 
 
 def _smooth(path: Toolpath, orienter: Orienter, on: NDArray[np.bool_]) -> Toolpath:
@@ -161,64 +268,8 @@ def _insert(path: Toolpath, splits: NDArray[np.int_], surface: Surface) -> tuple
     return Toolpath(uv, points, normals, feed, kinds, cells=cells, info=dict(path.info)), total - n
 
 
-def tool_profile_depth(cutter: Cutter, points: FloatArray, tips: FloatArray, axes: FloatArray) -> FloatArray:
-    """How far each point lies above the tool's lower envelope, inside the tool (mm).
-
-    Positive values mean the point is inside the tool body (material that the
-    tool would remove below the design surface: a gouge); points outside the
-    tool's radius or below its bottom give negative values.
-    """
-    rel = points - tips
-    z = np.einsum("...i,...i->...", rel, axes)
-    rho = np.linalg.norm(rel - z[..., None] * axes, axis=-1)
-    r, rc = cutter.radius, min(cutter.corner_radius, cutter.radius)
-    flat_r = r - rc
-    over = np.clip(rho - flat_r, 0.0, None)
-    bottom = np.where(over < rc, rc - np.sqrt(np.clip(rc * rc - over * over, 0.0, None)), rc)
-    depth = z - bottom
-    inside = (rho < r) & (z < cutter.length)
-    return np.where(inside, depth, -np.inf)
-
-
-def _fix_gouges(path, on, orienter: Orienter, region: Region, T, A, L, W) -> int:
-    """Check every on-surface pose against nearby surface samples; re-tilt gougers."""
-    opts = orienter.options
-    cutter = orienter.cutter.cutter
-    samples = _surface_samples(orienter.surface, region, spacing=cutter.radius / 6.0)
-    tree = cKDTree(samples)
-    k = int(min(len(samples), 256))
-    idx = np.flatnonzero(on)
-
-    def depth(rows: NDArray[np.int_]) -> FloatArray:
-        _, nb = tree.query(T[rows], k=k, distance_upper_bound=1.2 * cutter.radius + opts.gouge_tolerance_mm)
-        valid = nb < len(samples)
-        pts = samples[np.where(valid, nb, 0)]
-        d = tool_profile_depth(cutter, pts, T[rows][:, None, :], A[rows][:, None, :])
-        return np.where(valid, d, -np.inf).max(axis=1)
-
-    bad = idx[depth(idx) > opts.gouge_tolerance_mm]
-    retilted = len(bad)
-    extra = np.zeros(len(path))
-    limit = np.radians(opts.max_lead_deg)
-    while len(bad):
-        extra[bad] += np.radians(opts.retilt_step_deg)
-        too_far = bad[(L[bad] + np.radians(opts.retilt_step_deg)) > limit]
-        if len(too_far):
-            i = int(too_far[0])
-            u, v = path.uv[i]
-            raise InputError(
-                f"the tool gouges the surface near u={u:.4g}, v={v:.4g} (path point {i}) at every lead up to "
-                f"{opts.max_lead_deg:g} deg; use a smaller cutter radius than {cutter.radius:g} mm",
-                source=orienter.source,
-                field="cutter.radius",
-            )
-        _, _, _, tips, axes, lead, tilt = orienter.pose(path.uv[bad], path.feed[bad], extra_lead=extra[bad])
-        T[bad], A[bad], L[bad], W[bad] = tips, axes, lead, tilt
-        bad = bad[depth(bad) > opts.gouge_tolerance_mm]
-    return retilted
-
-
-def _surface_samples(surface: Surface, region: Region | None, spacing: float) -> FloatArray:
+def _surface_samples(surface: Surface, region: Region | None, spacing: float):
+    """Points, their (u, v) and the (u, v) box of a grid about ``spacing`` mm apart over the region's box."""
     (u0, u1), (v0, v1) = surface.domain
     if region is not None:
         u0, v0, u1, v1 = region.bounds
@@ -229,7 +280,8 @@ def _surface_samples(surface: Surface, region: Region | None, spacing: float) ->
     nu = int(np.clip(np.ceil(du / spacing), 16, 1500)) + 1
     nv = int(np.clip(np.ceil(dv / spacing), 16, 1500)) + 1
     U, V = np.meshgrid(np.linspace(u0, u1, nu), np.linspace(v0, v1, nv), indexing="ij")
-    return surface.point(U, V).reshape(-1, 3)
+    uv = np.column_stack([U.ravel(), V.ravel()])
+    return surface.point(uv[:, 0], uv[:, 1]), uv, ((u0, v0), (u1, v1))
 
 
 def _orient_air_moves(path: Toolpath, on: NDArray[np.bool_], T: FloatArray, A: FloatArray) -> None:

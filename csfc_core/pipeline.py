@@ -175,9 +175,11 @@ def orient_and_refine(setup: Setup, path: Toolpath, registry: Registry, report: 
         max_lead_deg=o["max_lead"],
     )
     try:
-        oriented = orient_path(path, setup.surface, setup.region, setup.strip, setup.cutter, options, source=job.source)
+        orienter = Orienter(setup.surface, setup.strip, setup.cutter, options, job.source, setup.region)
+        oriented = orient_path(
+            path, setup.surface, setup.region, setup.strip, setup.cutter, options, source=job.source, orienter=orienter
+        )
         kin = build_kinematics(setup, registry)
-        orienter = Orienter(setup.surface, setup.strip, setup.cutter, options, job.source)
         refined, joints, kin_report = limit_kinematic_error(oriented, kin, orienter, job.kinematic_tolerance)
     except InputError as exc:
         raise _located(job, exc) from None
@@ -227,26 +229,26 @@ def write_programs(setup: Setup, result: "RunResult", registry: Registry) -> Non
 
 
 def verify_result(setup: Setup, result: "RunResult", registry: Registry, progress: Progress) -> None:
-    """Virtual machining with the first installed verifier (``nbuffer`` preferred)."""
-    names = registry.names("verifier")
-    if not names:
-        result.report["verification"] = {"status": "no verifier installed"}
-        return
-    name = "nbuffer" if "nbuffer" in names else names[0]
-    verifier = registry.load("verifier", name)()
+    """Virtual machining of the CL path with the job's verifier (``[verify] verifier``)."""
+    job = setup.job
+    verifier = registry.load("verifier", job.plugin_name("verify"))()
     request = VerifyRequest(
         surface=setup.surface,
         region=setup.region,
         cutter=setup.cutter.cutter,
         toolpath=result.path,
-        scallop=setup.job.scallop,
+        scallop=job.scallop,
+        options=job.plugin_options("verify"),
         progress=progress,
     )
-    report = verifier.verify(request)
-    png = report.pop("png", None)
-    if isinstance(png, (bytes, bytearray)):
-        result.outputs.add("scallop.png", bytes(png))
-    result.report["verification"] = {"verifier": name, "status": "done", **report}
+    try:
+        report = verifier.verify(request)
+    except InputError as exc:
+        raise _located(job, exc) from None
+    picture = getattr(verifier, "scallop_png", None)
+    if callable(picture):
+        result.outputs.add("scallop.png", picture())
+    result.report["verification"] = {"verifier": job.plugin_name("verify"), "status": "done", **report}
 
 
 # --------------------------------------------------------------------- files
@@ -346,7 +348,7 @@ def run_job(
         result.timing["post_s"] = time.perf_counter() - clock
 
     result.report["job"] = job.name
-    if last >= STAGES.index("post") and verify:
+    if last >= STAGES.index("post") and verify and job["verify"]["enabled"]:
         clock = time.perf_counter()
         verify_result(setup, result, registry, progress)
         result.timing["verify_s"] = time.perf_counter() - clock

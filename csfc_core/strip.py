@@ -119,6 +119,10 @@ def largest_curvature(g: LocalGeometry) -> FloatArray:
 class StripModel:
     """Scallop-driven machining strip for one surface, cutter and tolerance.
 
+    Widths are NaN where no gouge-free pose exists; stages that plan or
+    orient tool paths call :meth:`check_gouge_free` on their points, which
+    turns that into an error naming the place and a tool radius that fits.
+
     Parameters
     ----------
     surface : Surface
@@ -134,8 +138,8 @@ class StripModel:
         Tilt ``om`` about the normal in degrees, in (-90, 90); default 0,
         which gives the widest flat-end strip.
     fixed_lead : bool
-        Use ``lam0`` everywhere instead of ``max(lam0, lam_min)``; then
-        :meth:`check_gouge_free` reports the places where it would gouge.
+        Use ``lam0`` everywhere instead of ``max(lam0, lam_min)``. Where that
+        gouges, widths are NaN and :meth:`check_gouge_free` raises.
     source : str, optional
         The job file named in error messages.
     """
@@ -178,12 +182,17 @@ class StripModel:
         """Derivatives, normal and fundamental forms at (u, v) (one evaluation)."""
         return self.surface.fundamental_forms(u, v)
 
-    def _lead_from(self, g: LocalGeometry) -> FloatArray:
-        k_max = np.maximum(largest_curvature(g), 0.0)
-        if self.fixed_lead:
-            return np.where(np.isfinite(k_max), self.lead0_rad, np.nan)
-        # np.maximum propagates NaN: no gouge-free lead, no strip.
-        return np.maximum(self.lead0_rad, self.cutter.min_lead(k_max))
+    def _lead_from(self, g: LocalGeometry, *, for_strip: bool = True) -> FloatArray:
+        """The lead at each point. With ``for_strip`` a fixed lead that would
+        gouge gives NaN, so no width is ever computed for a gouging pose."""
+        k = largest_curvature(g)
+        lam_min = self.cutter.min_lead(np.maximum(k, 0.0))
+        if not self.fixed_lead:
+            return np.maximum(self.lead0_rad, lam_min)  # NaN where no lead avoids gouging
+        ok = np.isfinite(k)
+        if for_strip:
+            ok &= lam_min <= self.lead0_rad + 1e-12
+        return np.where(ok, self.lead0_rad, np.nan)
 
     def _halfwidths_from(self, g: LocalGeometry, feed: FloatArray, lead: FloatArray):
         x = feed - _dot(feed, g.n)[..., None] * g.n
@@ -210,14 +219,14 @@ class StripModel:
         curvature over all directions); ``feed`` only sets the shape.
         """
         u, v, _ = self._broadcast(u, v, feed)
-        lead = self._lead_from(self.geometry(u, v))
+        lead = self._lead_from(self.geometry(u, v), for_strip=False)
         return lead, np.full_like(lead, self.tilt_rad)
 
     def pose(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """(tips, axes, lead, tilt): the CL points and unit tool axes for CC points and feeds."""
         u, v, feed = self._broadcast(u, v, feed)
         g = self.geometry(u, v)
-        lead = self._lead_from(g)
+        lead = self._lead_from(g, for_strip=False)
         tilt = np.full_like(lead, self.tilt_rad)
         tips, axes = self.cutter.tool_pose(g.d.S, g.n, feed, lead, tilt)
         return tips, axes, lead, tilt
@@ -271,7 +280,7 @@ class StripModel:
                     source=self.source,
                     field="orientation.lead",
                 )
-        return self._lead_from(g)
+        return self._lead_from(g, for_strip=False)
 
     # ----------------------------------------------------------------- widths
     def halfwidths(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> tuple[FloatArray, FloatArray]:

@@ -5,4 +5,6 @@ from csfc_core import hookimpl
 
 @hookimpl
 def csfc_register_verifiers(registry):
-    """Nothing registered yet: the verifiers are being built."""
+    from .verifier import NBufferVerifier
+
+    registry.add(NBufferVerifier)

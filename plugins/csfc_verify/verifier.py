@@ -1,0 +1,294 @@
+"""The ``nbuffer`` verifier: virtual machining of a CL path by the point-vector method.
+
+Steps (see :mod:`.nbuffer` for the method and its accuracy):
+
+1. sample the region at ``spacing`` mm (:mod:`.sampling`), each sample with
+   its unit normal (the tool side) and area element;
+2. sub-sample the motion: cutting moves (FEED, PLUNGE, RETRACT) every
+   ``pose_step`` mm, rapids every ``spacing`` mm (:mod:`.sweep`);
+3. remaining material ``s*`` at every sample from the cutting sub-poses, with
+   the minimum between sub-poses refined on the continuous motion;
+4. rapids: a rapid move whose tool reaches more than ``gouge_tolerance``
+   below the surface at any sample passes through the part;
+5. the largest scallops and deepest gouges found on the grid are sharpened by
+   a pattern search in (u, v) (:mod:`.peaks`);
+6. the report (:meth:`NBufferVerifier.verify`, JSON-serialisable, no NaN or
+   infinity) and, after it, the colour map (:meth:`NBufferVerifier.scallop_png`,
+   i.e. :meth:`Verification.png` of :attr:`NBufferVerifier.last`).
+
+Sub-poses are ``pose_step`` apart, by default one sample spacing: the
+refinement on the continuous motion makes the result independent of the step
+(tested to 0.2 % with steps of twice the spacing), so finer sub-poses would
+only cost time.
+
+Statistics are area-weighted: ``within_tolerance_fraction`` is the share of
+the region's surface area with scallop <= h, ``uncut_fraction`` the share no
+cutting pose reached within ``uncut_height``, ``p99_scallop_mm`` the 99th
+percentile of scallop height over the reached area. ``max_scallop_mm`` is the
+sharpened maximum (``max_scallop_grid_mm``: the grid samples only).
+
+Default spacing: ``min(0.25 mm, w / 6)`` with ``w = 2 sqrt(2 rho h - h^2)`` the
+step-over of a ball of radius ``rho`` (the corner radius; the radius for a
+flat end, whose real strip is wider), so each pass gets at least six samples
+across; ``max_samples`` caps the count by coarsening the spacing (reported as
+``spacing_limited``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from csfc_core.errors import InputError
+from csfc_core.interfaces import Verifier, VerifyRequest
+from csfc_core.model import MoveKind
+from csfc_core.schema import BOOLEAN, INTEGER, NUMBER, Option, Schema
+
+from .nbuffer import MaterialModel, Window
+from .peaks import climb, local_extremes
+from .sampling import SampleGrid, sample_grid
+from .scallop_map import scallop_png
+from .sweep import sub_poses
+from .tool_solid import ToolSolid
+
+FloatArray = NDArray[np.float64]
+
+CUTTING = frozenset({int(MoveKind.FEED), int(MoveKind.PLUNGE), int(MoveKind.RETRACT)})
+RAPID = frozenset({int(MoveKind.RAPID)})
+
+OPTIONS = Schema(
+    [
+        Option("spacing", NUMBER, "Distance between surface samples (default: min(0.25 mm, ball step-over / 6)).", unit="mm", gt=0),
+        Option("pose_step", NUMBER, "Largest motion of the cutting edge between sub-poses of a cutting move (default: spacing; minima between sub-poses are refined on the continuous motion).", unit="mm", gt=0),
+        Option("uncut_height", NUMBER, "A sample no cutting pose reaches within this height above it is uncut (default: 4 h).", unit="mm", gt=0),
+        Option("gouge_window", NUMBER, "How far below the surface the normal line is examined for the tool (default: uncut_height).", unit="mm", gt=0),
+        Option("gouge_tolerance", NUMBER, "Penetration below the surface that counts as a gouge (or a rapid through the part).", default=0.001, unit="mm", ge=0),
+        Option("check_height", NUMBER, "Height of the tool above its tip that is checked (default: the cutter length).", unit="mm", gt=0),
+        Option("max_samples", INTEGER, "Upper limit on the number of surface samples; the spacing is coarsened to respect it.", default=2_000_000, gt=0),
+        Option("chunk", INTEGER, "Samples processed together (bounds the memory: roughly 100 pairs of 150 bytes each per sample; small chunks stay in cache).", default=2048, gt=0),
+        Option("refine_motion", BOOLEAN, "Refine each minimum on the continuous motion between sub-poses.", default=True),
+        Option("refine_peaks", INTEGER, "Largest scallops (and deepest gouges) sharpened by a search in (u, v); 0 turns it off.", default=32, ge=0),
+    ]
+)
+
+
+@dataclass
+class Verification:
+    """One verification: the JSON report plus the per-sample field for plots."""
+
+    report: dict[str, Any]
+    samples: SampleGrid
+    remaining: FloatArray  #: s* per used sample (mm), +inf where uncut
+    tolerance: float
+    gouge_tolerance: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def grid(self) -> FloatArray:
+        """s* on the (nu, nv) sample grid, NaN outside the region."""
+        return self.samples.to_grid(self.remaining)
+
+    def png(self, title: str = "") -> bytes:
+        """The scallop-height colour map over the region in (u, v)."""
+        r = self.report
+        text = title or (
+            f"scallop: max {r['max_scallop_mm']:.4f}, p99 {r['p99_scallop_mm']:.4f} mm (h = {self.tolerance:g})"
+            f"  gouge {r['max_gouge_mm']:.4f} mm  uncut {100 * r['uncut_fraction']:.2f} %"
+        )
+        return scallop_png(self.samples.u, self.samples.v, self.grid(), self.tolerance, gouge_tolerance=self.gouge_tolerance, title=text)
+
+
+def _weighted_quantile(values: FloatArray, weights: FloatArray, q: float) -> float:
+    if values.size == 0:
+        return 0.0
+    order = np.argsort(values)
+    cum = np.cumsum(weights[order])
+    at = np.searchsorted(cum, q * cum[-1])
+    return float(values[order][min(at, values.size - 1)])
+
+
+def _default_spacing(solid: ToolSolid, h: float) -> float:
+    rho = solid.corner_radius if solid.corner_radius > 0 else solid.radius
+    w = 2.0 * np.sqrt(max(2.0 * rho * h - h * h, 1e-12))
+    return float(min(0.25, w / 6.0))
+
+
+def _pose_arrays(request: VerifyRequest) -> tuple[FloatArray, FloatArray, NDArray[np.integer], str]:
+    path = request.toolpath
+    if len(path) == 0:
+        raise InputError("has no points", field="toolpath")
+    if path.tips is not None and path.axes is not None:
+        tips, axes, source = np.asarray(path.tips, float), np.asarray(path.axes, float), "toolpath"
+    else:
+        # Not oriented yet: the axis along the normal, tip on the CC point (right
+        # for flat, ball and bull-nose cutters standing upright on the surface).
+        tips, axes, source = np.asarray(path.points, float), np.asarray(path.normals, float), "normals (toolpath has no tips/axes)"
+    bad = ~(np.all(np.isfinite(tips), axis=1) & np.all(np.isfinite(axes), axis=1))
+    if bad.any():
+        raise InputError(f"tool pose {int(np.flatnonzero(bad)[0])} has a non-finite tip or axis", field="toolpath")
+    norm = np.linalg.norm(axes, axis=1)
+    if np.any(norm < 1e-9):
+        raise InputError(f"tool pose {int(np.flatnonzero(norm < 1e-9)[0])} has a zero axis", field="toolpath")
+    return tips, axes / norm[:, None], np.asarray(path.kinds), source
+
+
+class _Sharpener:
+    """Refines the grid's extreme (sign +1: largest, -1: smallest value) by a
+    pattern search from its ``count`` largest local extremes (:mod:`.peaks`)."""
+
+    def __init__(self, evaluate, region, samples: SampleGrid, grid: FloatArray, count: int):
+        self.evaluate, self.region, self.samples, self.grid, self.count = evaluate, region, samples, grid, count
+
+    def __call__(self, uv: FloatArray, value: float, sign: float, threshold: float) -> tuple[FloatArray, float]:
+        """Best (uv, value) found, starting from the grid's extreme ``(uv, value)``."""
+        if not self.count:
+            return uv, value
+        flat = local_extremes(self.grid, sign, self.count, threshold)
+        nv = self.grid.shape[1]
+        start = np.column_stack([self.samples.u[flat // nv], self.samples.v[flat % nv]])
+        steps = (self.samples.du, self.samples.dv)
+        found_uv, found = climb(self.evaluate, self.region, start, self.grid.ravel()[flat], steps, sign)
+        if found.size:
+            best = int(np.argmax(sign * found))
+            if sign * found[best] > sign * value:
+                return found_uv[best], float(found[best])
+        return uv, value
+
+
+class NBufferVerifier(Verifier):
+    """Point-vector (N-buffer) virtual machining of a CL path against the surface."""
+
+    name = "nbuffer"
+    description = "Virtual machining by the point-vector (N-buffer) method: scallop, gouge, uncut area and rapids."
+    options = OPTIONS
+
+    def __init__(self) -> None:
+        self.last: Verification | None = None
+
+    def verify(self, request: VerifyRequest) -> dict[str, Any]:
+        """Run the verification; the result stays in :attr:`last` for :meth:`scallop_png`."""
+        self.last = self.run(request)
+        return self.last.report
+
+    def scallop_png(self) -> bytes:
+        """The colour map of the last :meth:`verify` (``scallop.png``)."""
+        if self.last is None:
+            raise RuntimeError("verify() has not been run")
+        return self.last.png()
+
+    def run(self, request: VerifyRequest) -> Verification:
+        clock = time.perf_counter()
+        raw = {k: v for k, v in (request.options or {}).items() if v is not None}
+        opts = OPTIONS.validate(raw, source=None, section="verify")
+        h = float(request.scallop)
+        if not h > 0:
+            raise InputError(f"must be > 0, got {h:g}", field="tolerance.scallop")
+        tips, axes, kinds, orientation = _pose_arrays(request)
+        solid = ToolSolid.from_cutter(request.cutter, length=opts["check_height"])
+        spacing = opts["spacing"] or _default_spacing(solid, h)
+        samples = sample_grid(request.surface, request.region, spacing, opts["max_samples"])
+        if len(samples.points) == 0:
+            raise InputError(f"has no surface sample at spacing {samples.spacing:g} mm", field="region")
+        spacing = samples.spacing
+        cap = opts["uncut_height"] or 4.0 * h
+        window = Window(depth=opts["gouge_window"] or cap, cap=cap)
+        step = opts["pose_step"] or spacing
+        lever = 2.0 * solid.radius
+        cut = sub_poses(tips, axes, kinds, CUTTING, step=step, lever=lever)
+        rapid = sub_poses(tips, axes, kinds, RAPID, step=max(step, spacing), lever=lever, include_start=False)
+        n_chunks = -(-len(samples.points) // opts["chunk"])
+        total = n_chunks + 2
+
+        def progress(done: float, _total: float) -> None:
+            request.progress(done, total, "virtual machining")
+
+        model = MaterialModel(cut, solid, window, step=step, refine_motion=opts["refine_motion"])
+        rem = model.remaining(samples.points, samples.normals, opts["chunk"], progress)
+        s = rem.s
+        refined = rem.refined
+
+        through = np.empty(0, np.int64)
+        if len(rapid):
+            rapid_model = MaterialModel(rapid, solid, window, step=step, refine_motion=False)
+            bad = rapid_model.penetrating(samples.points, samples.normals, opts["gouge_tolerance"], opts["chunk"])
+            through = np.unique(rapid.segment[bad])
+        request.progress(n_chunks + 1, total, "rapid moves")
+
+        counted = {"pairs": 0}
+
+        def evaluate(uv: FloatArray) -> tuple[FloatArray, NDArray[np.int64]]:
+            d = request.surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+            c = np.cross(d.Su, d.Sv)
+            with np.errstate(invalid="ignore", divide="ignore"):  # a singular point gives NaN: skipped
+                n = c / np.linalg.norm(c, axis=1, keepdims=True)
+            got = model.remaining(d.S, n, opts["chunk"])
+            counted["pairs"] += got.pairs
+            return got.s, got.pose
+
+        grid = samples.to_grid(s)
+        finite = np.isfinite(s)
+        reached_s = s[finite]
+        sharpen = _Sharpener(lambda uv: evaluate(uv)[0], request.region, samples, grid, opts["refine_peaks"])
+        # -- scallop peak -------------------------------------------------------
+        peak_uv, peak_value, peak_grid = None, 0.0, 0.0
+        if reached_s.size and reached_s.max() > 0:
+            j = int(np.argmax(np.where(finite, s, -np.inf)))
+            peak_grid = float(s[j])
+            peak_uv, peak_value = sharpen(samples.uv[j], peak_grid, +1.0, 0.0)
+        # -- deepest gouge --------------------------------------------------------
+        gouge_tol = opts["gouge_tolerance"]
+        deepest = float(-reached_s.min()) if reached_s.size else 0.0
+        gouge_uv, gouge_cl = None, None
+        if deepest > 0:
+            j = int(np.argmin(np.where(finite, s, np.inf)))
+            gouge_uv, value = sharpen(samples.uv[j], -deepest, -1.0, gouge_tol) if deepest > gouge_tol else (samples.uv[j], -deepest)
+            deepest = -value
+            pose = evaluate(np.asarray(gouge_uv, float)[None])[1][0]
+            gouge_cl = int(cut.segment[pose]) if pose >= 0 else None
+        request.progress(total, total, "virtual machining done")
+
+        A = samples.area
+        area = float(A.sum())
+        scallop = np.maximum(reached_s, 0.0)
+        gouged = finite & (s < -gouge_tol)
+        elapsed = time.perf_counter() - clock
+        all_pairs = rem.pairs + counted["pairs"]
+        report: dict[str, Any] = {
+            "verifier": self.name,
+            "scallop_tolerance_mm": h,
+            "samples": int(len(s)),
+            "sample_grid": list(samples.shape),
+            "spacing_mm": spacing,
+            "spacing_limited": bool(samples.limited),
+            "area_mm2": area,
+            "sub_poses": int(len(cut)),
+            "rapid_sub_poses": int(len(rapid)),
+            "pose_step_mm": float(step),
+            "pairs": int(all_pairs),
+            "motion_refinements": int(refined),
+            "max_scallop_mm": float(peak_value),
+            "max_scallop_at_uv": None if peak_uv is None else [float(x) for x in peak_uv],
+            "max_scallop_grid_mm": float(peak_grid),
+            "p99_scallop_mm": _weighted_quantile(scallop, A[finite], 0.99),
+            "mean_scallop_mm": float(np.average(scallop, weights=A[finite])) if scallop.size else 0.0,
+            "within_tolerance_fraction": float(A[finite & (s <= h)].sum() / area),
+            "max_gouge_mm": max(deepest, 0.0) + 0.0,
+            "max_gouge_at_uv": None if gouge_uv is None else [float(x) for x in gouge_uv],
+            "max_gouge_cl_index": gouge_cl,
+            "gouge_samples": int(gouged.sum()),
+            "gouge_fraction": float(A[gouged].sum() / area),
+            "uncut_samples": int((~finite).sum()),
+            "uncut_fraction": float(A[~finite].sum() / area),
+            "uncut_height_mm": float(cap),
+            "gouge_window_mm": float(window.depth),
+            "gouge_tolerance_mm": float(gouge_tol),
+            "rapids_through_part": int(through.size),
+            "rapids_through_part_cl_index": [int(x) for x in through[:20]],
+            "orientation": orientation,
+            "time_s": elapsed,
+            "pairs_per_second": float(all_pairs / elapsed) if elapsed > 0 else 0.0,
+        }
+        return Verification(report, samples, s, h, gouge_tol)
