@@ -110,7 +110,9 @@ CORE_SECTIONS: dict[str, Section] = {
                     Option(
                         "chord",
                         NUMBER,
-                        "Largest deviation of a straight tool move from the surface (default: scallop / 10).",
+                        "Largest deviation of a straight tool move from the surface (default: scallop / 20). "
+                        "The verifier accepts gouges up to this depth, which straight moves over convex "
+                        "surfaces cause by design.",
                         unit="mm",
                         gt=0,
                     ),
@@ -332,7 +334,7 @@ class Job:
     @property
     def chord_tolerance(self) -> float:
         chord = self.sections["tolerance"]["chord"]
-        return chord if chord is not None else self.scallop / 10.0
+        return chord if chord is not None else self.scallop / 20.0
 
 
 def load_job(path: str | Path, registry: Registry) -> Job:

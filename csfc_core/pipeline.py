@@ -228,6 +228,15 @@ def write_programs(setup: Setup, result: "RunResult", registry: Registry) -> Non
     result.report["programs"] = programs
 
 
+def _verify_options(job: Job) -> dict[str, Any]:
+    """The verifier's options; straight moves may cut below a curved surface by up to the
+    chord tolerance by design, so that is the default gouge tolerance."""
+    options = dict(job.plugin_options("verify"))
+    if "gouge_tolerance" in options and "gouge_tolerance" not in job.raw.get("verify", {}):
+        options["gouge_tolerance"] = job.chord_tolerance
+    return options
+
+
 def verify_result(setup: Setup, result: "RunResult", registry: Registry, progress: Progress) -> None:
     """Virtual machining of the CL path with the job's verifier (``[verify] verifier``)."""
     job = setup.job
@@ -238,7 +247,7 @@ def verify_result(setup: Setup, result: "RunResult", registry: Registry, progres
         cutter=setup.cutter.cutter,
         toolpath=result.path,
         scallop=job.scallop,
-        options=job.plugin_options("verify"),
+        options=_verify_options(job),
         progress=progress,
     )
     try:
@@ -249,6 +258,20 @@ def verify_result(setup: Setup, result: "RunResult", registry: Registry, progres
     if callable(picture):
         result.outputs.add("scallop.png", picture())
     result.report["verification"] = {"verifier": job.plugin_name("verify"), "status": "done", **report}
+
+
+#: Report keys that measure the machine, not the job: kept out of report.json
+#: (which must be byte-identical for the same job) and written to timing.json.
+TIMING_KEYS = ("time_s", "elapsed_s", "pairs_per_second")
+
+
+def _move_timing(report: dict[str, Any], timing: dict[str, Any], prefix: str = "") -> None:
+    for key in list(report):
+        value = report[key]
+        if key in TIMING_KEYS:
+            timing[f"{prefix}{key}"] = report.pop(key)
+        elif isinstance(value, dict):
+            _move_timing(value, timing, f"{prefix}{key}.")
 
 
 # --------------------------------------------------------------------- files
@@ -354,6 +377,7 @@ def run_job(
         result.timing["verify_s"] = time.perf_counter() - clock
     else:
         result.report["verification"] = {"status": "skipped"}
+    _move_timing(result.report, result.timing)
     result.outputs.add_json("report.json", result.report)
     result.outputs.add_json("timing.json", result.timing)
     return result

@@ -17,3 +17,28 @@ radius = 3.0
 [tolerance]
 scallop = 0.1
 """
+
+#: A quick end-to-end job: a 30 x 30 mm gentle bump, coarse tolerance, iso grid.
+SMALL_JOB = """\
+[surface]
+kind = "expression"
+x = "30*u"
+y = "30*v"
+z = "2*exp(-((u - 0.5)**2 + (v - 0.5)**2)/0.08)"
+
+[cutter]
+kind = "flat"
+radius = 3.0
+
+[tolerance]
+scallop = 0.2
+
+[orientation]
+lead = 2.0
+
+[grid]
+generator = "iso-parametric"
+
+[path]
+strategy = "csfc"
+"""

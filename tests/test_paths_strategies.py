@@ -73,7 +73,8 @@ def test_cover_merge_strategies_visit_every_active_cell_once(n1, n2, seed, holes
     check_structure(tp)
     is_cell = tp.cells[:, 0] >= 0
     cells = tp.cells[is_cell]
-    assert len(cells) == mask.sum()
+    # Every cell once; a closed cycle (close_cycle, the default) returns to its first cell at the end.
+    assert len(cells) == mask.sum() + tp.info["closed_cycles"]
     assert len(np.unique(cells[:, 0] * 100 + cells[:, 1])) == mask.sum()
     assert mask[cells[:, 0], cells[:, 1]].all()
     assert np.allclose(tp.uv[is_cell], g.cell_centres()[cells[:, 0], cells[:, 1]])
@@ -97,7 +98,9 @@ def test_csfc_length_is_the_3d_length_of_the_cc_path():
     tp = plan("csfc", s, g)
     assert tp.info["cc_path_length_mm"] == pytest.approx(tp.metrics()["cutting_length_mm"])
     # A Hamiltonian path through 30 x 24 cells has 719 steps of about one cell.
-    assert tp.info["cover_pieces"] == 1 and len(tp) == 30 * 24 + 2
+    assert tp.info["cover_pieces"] == 1 and len(tp) == 30 * 24 + 3  # + rapid, plunge; + the closing step
+    open_path = plan("csfc", s, g, {"close_cycle": False})
+    assert len(open_path) == 30 * 24 + 2
 
 
 def test_start_option_begins_at_the_nearest_cell():

@@ -37,7 +37,7 @@ import numpy as np
 from csfc_core.errors import InputError
 from csfc_core.interfaces import PathRequest, PathStrategy
 from csfc_core.model import Toolpath
-from csfc_core.schema import NUMBER, POINT2, STRING, Option, Schema
+from csfc_core.schema import BOOLEAN, NUMBER, POINT2, STRING, Option, Schema
 
 from ._common import (
     Chain,
@@ -53,6 +53,13 @@ from .cover_merge import cover_and_merge, piece_length
 from .linking import SAFE_HEIGHT
 
 
+def _closed(cells: np.ndarray) -> np.ndarray:
+    """Append the first cell when a piece's ends are grid neighbours (it was a cycle)."""
+    if len(cells) > 2 and np.abs(cells[0] - cells[-1]).sum() == 1:
+        return np.vstack([cells, cells[:1]])
+    return cells
+
+
 def _check_start(table: dict[str, Any]) -> None:
     if table.get("open_at") == "start" and table.get("start") is None:
         raise InputError("open_at = 'start' needs start = [u, v]", field="open_at")
@@ -66,6 +73,13 @@ COVER_MERGE_OPTIONS = [
         "Where the Hamiltonian cycle is opened into a path: at its longest edge, or next to `start`.",
         default="longest",
         choices=("longest", "start"),
+    ),
+    Option(
+        "close_cycle",
+        BOOLEAN,
+        "Also cut the edge where the Hamiltonian cycle was opened (the path ends where it began), so the strip "
+        "between the two ends is not left uncut; false gives the paper's open path.",
+        default=True,
     ),
     Option(
         "kinematic_weight",
@@ -126,13 +140,16 @@ class CsfcStrategy(PathStrategy):
         last = np.array([P[c[-1, 0], c[-1, 1]] for c in ij])
         start_point = P[divmod(start, m)] if start is not None else None
         ordered = [ij[k][::-1] if rev else ij[k] for k, rev in order_pieces(first, last, start_point)]
+        if opts["close_cycle"]:
+            ordered = [_closed(c) for c in ordered]
         chains = _join_adjacent(active, ordered, uv)
         weighted = cost_xi is not w_xi
         info: dict[str, Any] = {
             "cover_pieces": result.n_pieces,
             "components": result.n_components,
             "block_phase": list(result.phase),
-            "cc_path_length_mm": piece_length(result.pieces, (n, m), w_xi, w_eta),
+            "cc_path_length_mm": piece_length([c[:, 0] * m + c[:, 1] for c in ordered], (n, m), w_xi, w_eta),
+            "closed_cycles": int(sum(len(c) > 2 and np.array_equal(c[0], c[-1]) for c in ordered)),
             "turns_grid": int(sum(_grid_turns(c) for c in ordered)),
             "kinematic_weight": opts["kinematic_weight"],
         }

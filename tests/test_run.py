@@ -1,0 +1,93 @@
+"""``csfc run`` end to end: files, reproducibility, atomicity, G-code accepted by rs274."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from _jobs import SMALL_JOB
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    from csfc_core.cli import main
+
+    folder = tmp_path_factory.mktemp("run")
+    (folder / "small.toml").write_text(SMALL_JOB)
+    assert main(["run", str(folder / "small.toml"), "--out", str(folder / "out")]) == 0
+    return folder
+
+
+EXPECTED = {"grid.npz", "grid.png", "toolpath.csv", "toolpath.png", "toolpath.cl", "small.ngc",
+            "report.json", "timing.json", "scallop.png"}
+
+
+def test_run_writes_every_stage(small_run):
+    out = small_run / "out"
+    assert EXPECTED <= {p.name for p in out.iterdir()}
+    report = json.loads((out / "report.json").read_text())
+    assert report["grid"]["violating_pairs"] == 0
+    assert report["path"]["cutting_length_mm"] > 0
+    assert report["kinematics"]["segments_over_tolerance"] == 0
+    assert report["verification"]["status"] == "done"
+    # The scallop-driven grid and path keep the verified scallop near the tolerance, without deep gouges.
+    # (Known: tilted flat ends leave small uncut triangles inside the path's 90-degree corners.)
+    verified = report["verification"]
+    assert verified["max_gouge_mm"] < 0.1 * 0.2
+    assert verified["p99_scallop_mm"] <= 0.2 * 1.1
+    assert verified["uncut_fraction"] < 0.02
+
+
+def test_same_job_gives_identical_files(small_run, tmp_path):
+    from csfc_core.cli import main
+
+    assert main(["run", str(small_run / "small.toml"), "--out", str(tmp_path / "again")]) == 0
+    for name in EXPECTED - {"timing.json"}:
+        assert (tmp_path / "again" / name).read_bytes() == (small_run / "out" / name).read_bytes(), name
+
+
+def test_toolpath_csv_matches_report(small_run):
+    rows = np.genfromtxt(small_run / "out" / "toolpath.csv", delimiter=",", names=True)
+    feed = rows["kind"][1:] == 2
+    xyz = np.column_stack([rows["x"], rows["y"], rows["z"]])
+    length = np.linalg.norm(np.diff(xyz, axis=0), axis=1)[feed].sum()
+    report = json.loads((small_run / "out" / "report.json").read_text())
+    assert length == pytest.approx(report["path"]["cutting_length_mm"], rel=1e-5)
+
+
+@pytest.mark.skipif(shutil.which("rs274") is None, reason="LinuxCNC's rs274 is not installed")
+def test_linuxcnc_program_is_accepted_by_rs274(small_run, tmp_path):
+    env = dict(os.environ, HOME=str(tmp_path))
+    proc = subprocess.run(["rs274", "-g", str(small_run / "out" / "small.ngc"), str(tmp_path / "out.canon")],
+                          capture_output=True, text=True, env=env, timeout=120, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stderr
+    canon = (tmp_path / "out.canon").read_text()
+    assert "STRAIGHT_FEED" in canon and "error" not in proc.stderr.lower().replace("executing", "")
+
+
+def test_failed_run_keeps_the_previous_good_files(small_run, tmp_path, cli):
+    out = tmp_path / "keep"
+    shutil.copytree(small_run / "out", out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    bad = tmp_path / "small.toml"
+    bad.write_text(SMALL_JOB.replace("radius = 3.0", "radius = 3.0\ncorner_radius = 1.0"))
+    result = cli("run", bad, "--out", out)
+    assert result.code == 2 and result.err.startswith("error: ")
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_until_grid_stops_there(small_run, tmp_path, cli):
+    result = cli("run", small_run / "small.toml", "--out", tmp_path / "g", "--until", "grid")
+    assert result.code == 0, result
+    assert {p.name for p in (tmp_path / "g").iterdir()} == {"grid.npz", "grid.png", "report.json", "timing.json"}
+
+
+def test_grid_command(small_run, tmp_path, cli):
+    result = cli("grid", small_run / "small.toml", "--out", tmp_path / "g2")
+    assert result.code == 0, result
+    assert (tmp_path / "g2" / "grid.npz").exists()
