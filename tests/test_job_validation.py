@@ -133,5 +133,5 @@ def test_defaults_are_filled_in(write_job):
     assert job.gouge_tolerance == pytest.approx(0.005) and job.kinematic_tolerance == pytest.approx(0.1)
     assert job["grid"]["generator"] == "harmonic" and job["path"]["strategy"] == "csfc"
     assert job["post"]["formats"] == ["linuxcnc"]
-    assert job.chord_tolerance == pytest.approx(0.01)
+    assert job.chord_tolerance == pytest.approx(0.005)
     assert job.name == "job"
