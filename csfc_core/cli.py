@@ -189,21 +189,44 @@ def compare(
     strategies: Optional[str] = typer.Option(None, "--strategies", help="Comma-separated path strategies."),
     processes: Optional[int] = typer.Option(None, "--processes", min=1, help="Parallel processes."),
 ) -> None:
-    """Run a matrix of grid generators x path strategies and tabulate lengths (Table 1)."""
+    """Run a matrix of grid generators x path strategies, every cell verified; tabulate (Table 1)."""
     from .pipeline import _optional_core
+
+    def names(text: Optional[str]) -> Optional[list[str]]:
+        return [n.strip() for n in text.split(",") if n.strip()] or None if text else None
 
     compare_mod = _optional_core("compare", "csfc compare")
     with _job_file(job) as path:
         loaded = _load(path)
-        compare_mod.run_compare(
+        rows = compare_mod.run_compare(
             loaded,
             _registry(),
             out,
-            grids=grids.split(",") if grids else None,
-            strategies=strategies.split(",") if strategies else None,
+            grids=names(grids),
+            strategies=names(strategies),
             processes=processes,
             console=stdout,
         )
+    failed = sum(r.get("status") != "ok" for r in rows)
+    stdout.print(f"wrote compare.json/.md/.csv, report.html and {len(rows)} cell folders to {out}"
+                 + (f" ({failed} cells failed)" if failed else ""), markup=False)
+
+
+@app.command()
+def sweep(
+    file: Path = typer.Argument(..., help="Sweep file (TOML): a base job and lists of values."),
+    out: Path = typer.Option(..., "--out", help="Folder for sweep.json/.md/.csv, sweep.png and one folder per point."),
+    dask: Optional[str] = typer.Option(None, "--dask", help="Run on the Dask scheduler at this address (extra 'dask')."),
+    processes: Optional[int] = typer.Option(None, "--processes", min=1, help="Local worker processes."),
+) -> None:
+    """Run a job over the cartesian product of parameter lists (tolerances, cutters, strategies...)."""
+    from .sweep import load_sweep, run_sweep
+
+    spec = load_sweep(file, _registry())
+    rows = run_sweep(spec, out, dask=dask, processes=processes, console=stdout)
+    failed = sum(r.get("status") != "ok" for r in rows)
+    stdout.print(f"wrote sweep.json/.md/.csv, sweep.png, report.html and {len(rows)} point folders to {out}"
+                 + (f" ({failed} points failed)" if failed else ""), markup=False)
 
 
 @app.command()

@@ -31,6 +31,7 @@ from .schema import (
     POINT2,
     REQUIRED,
     STRING,
+    TABLE,
     ListOf,
     Option,
     Schema,
@@ -242,6 +243,32 @@ CORE_SECTIONS: dict[str, Section] = {
                         unit="deg/min",
                         gt=0,
                     ),
+                    Option(
+                        "rapid_feed",
+                        NUMBER,
+                        "Rapid traverse rate (G0) of the machine, for the machining-time estimate.",
+                        10000.0,
+                        unit="mm/min",
+                        gt=0,
+                    ),
+                    Option(
+                        "acceleration",
+                        NUMBER,
+                        "Largest path acceleration of the machine, for the machining-time estimate.",
+                        500.0,
+                        unit="mm/s^2",
+                        gt=0,
+                    ),
+                    Option(
+                        "corner_tolerance",
+                        NUMBER,
+                        "Largest distance of the blended path from a corner (junction deviation), for the "
+                        "machining-time estimate: the speed through a corner is limited by the acceleration "
+                        "on the blending arc; 0 stops at every corner.",
+                        0.01,
+                        unit="mm",
+                        ge=0,
+                    ),
                     Option("spindle", NUMBER, "Spindle speed.", 12000.0, unit="rpm", gt=0),
                     Option("safe_height", NUMBER, "Clearance above the highest point of the part.", 10.0, unit="mm", gt=0),
                     Option("tool_number", INTEGER, "Tool number for the tool change.", 1, ge=0),
@@ -280,6 +307,20 @@ CORE_SECTIONS: dict[str, Section] = {
                     Option("grids", ListOf(STRING, min_length=1), "Grid generators (default: all installed)."),
                     Option("strategies", ListOf(STRING, min_length=1), "Path strategies (default: all installed)."),
                     Option("processes", INTEGER, "Cells run in parallel processes (1: in this process).", 2, ge=1),
+                    Option(
+                        "grid_options",
+                        TABLE,
+                        "Grid options per generator or per cell: a table of tables keyed by a generator name "
+                        '(`harmonic = { direction = "v" }`) or a cell `"<grid>-<strategy>"` (wins over the '
+                        "generator's). A cell's grid has these, plus the job's `[grid]` options when the job "
+                        "names the same generator. Cells whose grids agree share one grid.",
+                    ),
+                    Option(
+                        "path_options",
+                        TABLE,
+                        "Path options per strategy or per cell, like `grid_options` "
+                        '(e.g. `zigzag = { direction = "v" }`).',
+                    ),
                 ]
             ),
         ),

@@ -86,7 +86,13 @@ def build_strip(job: Job, surface: Surface, cutter: CutterModel) -> Any:
     strip = _optional_core("strip", "the machining-strip model")
     o = job["orientation"]
     return strip.StripModel(
-        surface, cutter, job.scallop, lead_deg=o["lead"], tilt_deg=o["tilt"], fixed_lead=o["fixed_lead"]
+        surface,
+        cutter,
+        job.scallop,
+        lead_deg=o["lead"],
+        tilt_deg=o["tilt"],
+        fixed_lead=o["fixed_lead"],
+        source=job.source,
     )
 
 
@@ -380,4 +386,9 @@ def run_job(
     _move_timing(result.report, result.timing)
     result.outputs.add_json("report.json", result.report)
     result.outputs.add_json("timing.json", result.timing)
+
+    # report.html (csfc_core/report_html.py): the report's tables and the PNGs above, self-contained.
+    from . import report_html
+
+    result.outputs.add("report.html", report_html.run_report(result))
     return result

@@ -124,3 +124,78 @@ def _limits3d(ax, P: np.ndarray) -> None:
     ax.set_xlabel("x")
     ax.set_ylabel("y")
     ax.set_zlabel("z")
+
+
+def compare_bars_png(
+    labels: list[str],
+    lengths_mm: list[float | None],
+    times_s: list[float | None],
+    *,
+    bound_mm: float | None = None,
+    paper_mm: list[float | None] | None = None,
+    title: str = "",
+) -> bytes:
+    """Bar charts of path length and estimated machining time per cell (``compare_lengths.png``).
+
+    Missing values (failed cells) leave a gap; the lower bound is a dashed
+    line, the paper's lengths black markers.
+    """
+    plt = _pyplot()
+    x = np.arange(len(labels))
+
+    def values(seq):
+        return np.array([np.nan if v is None else float(v) for v in seq])
+
+    fig, (ax_len, ax_time) = plt.subplots(1, 2, figsize=(max(8.0, 1.3 * len(labels) + 4), 4.8))
+    lengths = values(lengths_mm)
+    ax_len.bar(x, lengths, color="tab:blue", label="this run")
+    tops = [np.nanmax(lengths, initial=0.0)]
+    if paper_mm is not None and any(v is not None for v in paper_mm):
+        ax_len.plot(x, values(paper_mm), "k_", markersize=22, markeredgewidth=2, label="paper")
+        tops.append(np.nanmax(values(paper_mm), initial=0.0))
+    if bound_mm:
+        ax_len.axhline(bound_mm, color="tab:red", ls="--", lw=1, label=f"lower bound {bound_mm:.0f} mm")
+        tops.append(bound_mm)
+    ax_len.set_ylim(0.0, 1.25 * max(max(tops), 1e-9))  # room for the legend above the bars
+    ax_len.set_ylabel("path length (mm)")
+    ax_len.legend(loc="upper right", fontsize=8, ncol=3)
+    times = values(times_s)
+    minutes = np.nanmax(times, initial=0.0) > 120.0
+    ax_time.bar(x, times / 60.0 if minutes else times, color="tab:green")
+    ax_time.set_ylabel(f"estimated machining time ({'min' if minutes else 's'})")
+    for ax in (ax_len, ax_time):
+        ax.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def sweep_lines_png(
+    x_name: str,
+    series: dict[str, tuple[list[float], list[float | None], list[float | None]]],
+    *,
+    title: str = "",
+) -> bytes:
+    """Path length and machining time against one swept parameter, a line per other setting.
+
+    ``series`` maps a label to ``(x values, lengths (mm), times (s))``.
+    """
+    plt = _pyplot()
+    fig, (ax_len, ax_time) = plt.subplots(1, 2, figsize=(11, 4.8))
+    for label, (xs, lengths, times) in series.items():
+        order = np.argsort(xs)
+        xv = np.asarray(xs, float)[order]
+        for ax, ys, scale in ((ax_len, lengths, 1.0), (ax_time, times, 1.0)):
+            yv = np.array([np.nan if y is None else float(y) * scale for y in ys])[order]
+            ax.plot(xv, yv, "o-", label=label or None)
+    ax_len.set_ylabel("path length (mm)")
+    ax_time.set_ylabel("estimated machining time (s)")
+    for ax in (ax_len, ax_time):
+        ax.set_xlabel(x_name)
+        ax.grid(alpha=0.3)
+    if any(series):
+        ax_len.legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _png(fig)

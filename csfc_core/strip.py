@@ -14,6 +14,10 @@ signed normal curvature across the feed (in ``y_l``; positive = concave) and
 the largest concave principal curvature ``k_max = max(k1, 0)`` that sets the
 gouge-free inclination ``lam_min = cutter.min_lead(k_max)`` (``asin(r k_max)``
 for a flat end). The lead is ``max(lead0, lam_min)`` unless it is fixed.
+Widths are arc lengths on the surface (see :mod:`csfc_cutters._common`).
+Large batches are split into chunks run on ``CSFC_THREADS`` threads (default:
+every core); a surface that cannot be evaluated from several threads at once
+sets ``thread_safe = False``.
 
 Examples
 --------

@@ -1,0 +1,120 @@
+"""Lower bound on path length, integral of dA / w_max (algorithms.md §7)."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from csfc_core.bound import lower_bound
+from csfc_core.errors import InputError
+from csfc_core.model import Cutter
+from csfc_core.region import Region
+from csfc_core.strip import StripModel
+from csfc_cutters.flat import FlatCutter
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _surfaces import Cylinder, Example1, Plane  # noqa: E402
+
+FLAT = FlatCutter(Cutter("flat", 3.0))
+H = 0.1
+
+
+def circle(cx, cy, r, n=64):
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return np.stack([cx + r * np.cos(t), cy + r * np.sin(t)], -1)
+
+
+UNIT = ((0.0, 1.0), (0.0, 1.0))
+L_SHAPE = [[0.05, 0.05], [0.95, 0.05], [0.95, 0.45], [0.5, 0.45], [0.43, 0.95], [0.05, 0.95]]
+REGIONS = {
+    "whole": Region.whole_domain(UNIT),
+    "holes": Region([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], [circle(0.3, 0.3, 0.137), circle(0.71, 0.64, 0.2, 17)], domain=UNIT),
+    "l-shape": Region(L_SHAPE, [circle(0.2, 0.7, 0.08, 9)], domain=UNIT),
+}
+
+
+@pytest.mark.parametrize("name", REGIONS)
+def test_plane_with_constant_width_is_area_over_width(name):
+    region = REGIONS[name]
+    plane = Plane()
+    strip = StripModel(plane, FLAT, H, lead_deg=5.0)
+    w = 2 * 3.0 * math.sqrt(1 - (1 - H / (3.0 * math.sin(math.radians(5.0)))) ** 2)
+    result = lower_bound(strip, region, initial_cells=4)
+    area = region.area * plane.area_element  # polygon area, exactly (clipping is exact)
+    assert result["area_mm2"] == pytest.approx(area, rel=1e-12)
+    assert result["lower_bound_mm"] == pytest.approx(area / w, rel=1e-9)
+    assert result["converged"] and result["evaluations"] > 0
+
+
+class AnalyticStrip:
+    """A strip with a smooth, known w_max on the unit square (z = 0 plane, 10 mm a unit)."""
+
+    class surface:
+        domain = UNIT
+
+        @staticmethod
+        def derivatives(u, v, order=1):
+            return Plane(10.0, 10.0, 0.0, 0.0).derivatives(u, v, order)
+
+    @staticmethod
+    def best_direction(u, v, samples=36):
+        u, v = np.asarray(u, float), np.asarray(v, float)
+        w = 2.0 + np.sin(3 * u) * np.cos(2 * v) + 0.8 * np.exp(-300 * ((u - 0.6) ** 2 + (v - 0.4) ** 2))
+        return np.zeros(u.shape + (3,)), w
+
+
+def reference(region, n=2000):
+    """Dense midpoint sum with the region's indicator (slow, for comparison)."""
+    x = (np.arange(n) + 0.5) / n
+    U, V = np.meshgrid(x, x, indexing="ij")
+    inside = region.contains(U, V)
+    _, w = AnalyticStrip.best_direction(U, V)
+    return float((100.0 / w)[inside].sum() / n / n)
+
+
+@pytest.mark.parametrize("name", ["whole", "holes", "l-shape"])
+def test_adaptive_quadrature_with_holes_matches_a_dense_reference(name):
+    region = REGIONS[name]
+    result = lower_bound(AnalyticStrip(), region, rel_tol=1e-5, initial_cells=2)
+    assert result["lower_bound_mm"] == pytest.approx(reference(region), rel=1e-4)
+    assert result["levels"] > 2
+    coarse = lower_bound(AnalyticStrip(), region, rel_tol=0.005, initial_cells=2)
+    assert coarse["lower_bound_mm"] == pytest.approx(result["lower_bound_mm"], rel=0.005)
+    assert coarse["evaluations"] < result["evaluations"]
+
+
+@pytest.fixture(scope="module")
+def example1_bounds():
+    surface = Example1()
+    region = Region.whole_domain(surface.domain)
+    out = {}
+    for lead in (1.0, 5.0):
+        out[lead] = lower_bound(StripModel(surface, FLAT, H, lead_deg=lead), region)
+    strip = StripModel(surface, FLAT, H, lead_deg=1.0)
+    out["finer"] = lower_bound(strip, region, rel_tol=1e-3, initial_cells=20)
+    return out
+
+
+def test_example1_bound_is_stable_and_near_the_estimate(example1_bounds):
+    coarse, finer = example1_bounds[1.0], example1_bounds["finer"]
+    assert coarse["converged"] and finer["converged"] and finer["evaluations"] > coarse["evaluations"]
+    assert coarse["area_mm2"] == pytest.approx(10819.4, abs=0.5)
+    assert coarse["lower_bound_mm"] == pytest.approx(finer["lower_bound_mm"], rel=0.005)
+    for lead, reported in ((1.0, 1847.0), (5.0, 2194.0)):
+        value = example1_bounds[lead]["lower_bound_mm"]
+        # algorithms.md §7 measured the strip as |Y| in the tangent plane; the
+        # arc length on the surface used here is slightly wider on the concave
+        # flanks, so the bound is about 0.4 % lower.
+        assert value == pytest.approx(reported, rel=0.01)
+        assert value < reported
+
+
+def test_bound_reports_an_unavoidable_gouge():
+    tight = StripModel(Cylinder(2.0, concave=True, length=10.0, half_angle=0.5), FLAT, H, source="job.toml")
+    region = Region.whole_domain(tight.surface.domain)
+    with pytest.raises(InputError, match="cutter.radius: the cutter gouges at"):
+        lower_bound(tight, region)

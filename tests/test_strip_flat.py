@@ -1,0 +1,214 @@
+"""Flat-end machining strip (Lee 1998, algorithms.md §3.1): closed forms and properties."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
+
+from csfc_core.errors import InputError
+from csfc_core.model import Cutter
+from csfc_core.registry import default_registry
+from csfc_cutters.flat import FlatCutter
+
+R, H = 3.0, 0.1
+FLAT = FlatCutter(Cutter("flat", R))
+
+
+def widths(kappa, lead_deg, tilt_deg=0.0, h=H, cutter=FLAT):
+    wl, wr = cutter.strip_halfwidths(kappa, h, np.radians(lead_deg), np.radians(tilt_deg))
+    return np.asarray(wl), np.asarray(wr)
+
+
+def closed_form(lead_deg, r=R, h=H):
+    """w = 2 r sqrt(1 - s^2), s = 1 - h / (r sin lam), or 2 r when the rim stays below h."""
+    rs = r * math.sin(math.radians(lead_deg))
+    if rs < h:
+        return 2 * r
+    s = 1 - h / rs
+    return 2 * r * math.sqrt(1 - s * s)
+
+
+@pytest.mark.parametrize("lead, expected", [(3.0, 5.59), (5.0, 4.72), (10.0, 3.53), (1.0, 6.00)])
+def test_flat_surface_closed_form_and_quoted_numbers(lead, expected):
+    wl, wr = widths(0.0, lead)
+    assert float(wl + wr) == pytest.approx(closed_form(lead), abs=1e-10)
+    assert round(float(wl + wr), 2) == expected
+    assert float(wl) == pytest.approx(float(wr), abs=1e-12)  # no tilt: symmetric
+
+
+def test_closed_form_over_many_leads():
+    leads = np.linspace(0.0, 60.0, 241)
+    wl, wr = widths(np.zeros_like(leads), leads)
+    expected = [closed_form(x) for x in leads]
+    np.testing.assert_allclose(wl + wr, expected, atol=1e-9)
+
+
+def test_tilt_makes_the_strip_asymmetric_and_left_is_plus_y():
+    # With om > 0 the tool turns from x_l towards y_l, its disc centre moves to -y_l
+    # (right), and the lower arc is flatter on the right: the right strip is wider.
+    # (algorithms.md §3.1 quotes the pair as w_l = 1.855, w_r = 1.467: the same
+    # numbers with the sides swapped; tests/test_strip_numeric.py confirms this
+    # naming by brute force in 3-D.)
+    wl, wr = widths(0.0, 10.0, 20.0)
+    assert float(wl) == pytest.approx(1.467, abs=5e-4)
+    assert float(wr) == pytest.approx(1.855, abs=5e-4)
+    wl2, wr2 = widths(0.0, 10.0, -20.0)
+    assert float(wl2) == pytest.approx(float(wr), abs=1e-12)
+    assert float(wr2) == pytest.approx(float(wl), abs=1e-12)
+
+
+def _ellipse(theta, lead, tilt, r=R):
+    cl, sl, cw, sw = np.cos(lead), np.sin(lead), np.cos(tilt), np.sin(tilt)
+    return r * (cw * np.cos(theta) - cl * sw * (1 - np.sin(theta))), r * sl * (1 - np.sin(theta))
+
+
+def test_naive_root_search_would_pick_the_far_intersection():
+    # lam = 1 deg: the lower arc never rises to h, so the strip is the whole
+    # diameter; the upper arc does cross Z = h and a root search over the full
+    # ellipse finds it (2.49 mm), which is wrong.
+    lead = math.radians(1.0)
+    theta = np.linspace(-np.pi / 2, 3 * np.pi / 2, 200001)
+    Y, Z = _ellipse(theta, lead, 0.0)
+    upper = (theta > np.pi / 2 + np.pi / 2) | (theta < 0)  # the far half, beyond the extreme points
+    far = np.flatnonzero(np.diff(np.sign(Z - H)) != 0)
+    assert far.size and np.all(upper[far])
+    naive = 2 * np.abs(Y[far[0]])
+    assert naive == pytest.approx(2.49, abs=0.01)
+    wl, wr = widths(0.0, 1.0)
+    assert float(wl + wr) == pytest.approx(6.0, abs=1e-12)
+
+
+def _independent_edges(kappa, lead, tilt, h=H, r=R, n=400001):
+    """Edges by a dense scan of the lower arc against the circle written with R = 1/kappa."""
+    t0 = math.atan(math.cos(lead) * math.tan(tilt))
+    out = []
+    for end in (t0, t0 + math.pi):
+        theta = np.linspace(np.pi / 2, end, n)
+        Y, Z = _ellipse(theta, lead, tilt, r)
+        if kappa == 0:
+            inside = Z < h
+        else:
+            Rk = 1 / kappa
+            dist = np.hypot(Y, Z - Rk)
+            inside = dist > Rk - h if kappa > 0 else dist < abs(Rk) + h
+        k = np.argmin(inside) if not inside.all() else n - 1
+        Ye, Ze = Y[k], Z[k]
+        if kappa == 0:
+            out.append(abs(Ye))
+        else:
+            out.append(abs(math.atan2(abs(kappa) * abs(Ye), 1 - kappa * Ze)) / abs(kappa))
+    return out
+
+
+@pytest.mark.parametrize(
+    "kappa, lead, tilt",
+    [(0.05, 12.0, 0.0), (0.2, 40.0, 15.0), (-0.05, 5.0, 0.0), (-0.3, 2.0, -25.0), (0.1, 20.0, 50.0), (-0.1, 0.0, 30.0)],
+)
+def test_edges_match_a_dense_scan_with_the_plain_circle_equation(kappa, lead, tilt):
+    wl, wr = widths(kappa, lead, tilt)
+    el, er = _independent_edges(kappa, math.radians(lead), math.radians(tilt))
+    assert float(wl) == pytest.approx(el, abs=2e-4)
+    assert float(wr) == pytest.approx(er, abs=2e-4)
+
+
+def test_virtual_arc_form_is_continuous_through_zero_curvature():
+    for lead, tilt in [(5.0, 0.0), (10.0, 20.0), (0.0, 0.0), (1.0, 30.0)]:
+        w0 = np.array(widths(0.0, lead, tilt))
+        for k in (1e-12, -1e-12, 1e-8, -1e-8):
+            np.testing.assert_allclose(np.array(widths(k, lead, tilt)), w0, atol=1e-6)
+
+
+def test_strip_widens_with_concave_and_narrows_with_convex_curvature():
+    # Not monotone in kappa in general (the arc measure of a fixed extreme point
+    # is not), but a concave section gives more than a flat one, a convex less.
+    for lead in (10.0, 20.0, 40.0):
+        for tilt in (0.0, 20.0):
+            w = [float(sum(widths(k, lead, tilt))) for k in (-0.05, 0.0, 0.03)]
+            assert w[0] < w[1] < w[2]
+
+
+def test_min_lead():
+    k = np.array([-1.0, 0.0, 0.1, 0.2, 1 / 3 - 1e-9, 1 / 3, 0.5])
+    lam = FLAT.min_lead(k)
+    np.testing.assert_allclose(lam[:5], [0, 0, math.asin(0.3), math.asin(0.6), math.asin(3 * (1 / 3 - 1e-9))])
+    assert np.isnan(lam[5:]).all()
+
+
+def test_no_gouge_free_strip_where_the_section_is_tighter_than_the_tool():
+    wl, wr = widths(np.array([0.3, 1 / 3, 0.5]), 30.0)
+    assert np.isfinite(wl[0]) and np.isnan(wl[1:]).all() and np.isnan(wr[1:]).all()
+
+
+def test_vectorised_over_mixed_shapes():
+    kappa = np.linspace(-0.2, 0.2, 12).reshape(3, 4)
+    lead = np.radians(15.0)
+    tilt = np.radians(np.linspace(-30, 30, 4))
+    wl, wr = FLAT.strip_halfwidths(kappa, H, lead, tilt)
+    assert wl.shape == wr.shape == (3, 4)
+    for i in range(3):
+        for j in range(4):
+            a, b = FLAT.strip_halfwidths(kappa[i, j], H, lead, tilt[j])
+            assert float(wl[i, j]) == pytest.approx(float(a), abs=1e-12)
+            assert float(wr[i, j]) == pytest.approx(float(b), abs=1e-12)
+
+
+# ------------------------------------------------------------ properties
+def bound(kappa, r=R, h=H):
+    """Largest possible strip: the arc under the tool's extreme points (see _common.surface_arc)."""
+    if kappa <= 1e-9:
+        return 2 * r + 1e-8
+    Rk = 1 / kappa
+    return 2 * Rk * math.asin(min(1.0, r / (Rk - h)))
+
+
+lead_strategy = st.floats(0.0, 80.0)
+tilt_strategy = st.floats(-75.0, 75.0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(kappa=st.floats(-0.5, 0.3), lead=lead_strategy, tilt=tilt_strategy, h=st.floats(0.001, 0.5))
+def test_widths_are_positive_and_bounded(kappa, lead, tilt, h):
+    lam_min = math.degrees(FLAT.min_lead(kappa))
+    lead = max(lead, lam_min)  # a gouge-free orientation
+    wl, wr = widths(kappa, lead, tilt, h)
+    assert wl > 0 and wr > 0
+    assert wl + wr <= bound(kappa, h=h) + 1e-9
+    if kappa <= 0:
+        assert wl + wr <= FLAT.cutter.diameter + 1e-12
+
+
+@settings(max_examples=80, deadline=None)
+@given(kappa=st.floats(-0.5, 0.3), lead=lead_strategy, tilt=tilt_strategy, h=st.floats(0.001, 0.5))
+def test_widths_are_continuous_in_lead(kappa, lead, tilt, h):
+    lead = max(lead, math.degrees(FLAT.min_lead(kappa)))
+    a = np.array(widths(kappa, lead, tilt, h))
+    b = np.array(widths(kappa, lead + 1e-7, tilt, h))
+    # Where the crossing appears the width has a square-root onset: |dw| <= C sqrt(dlam).
+    assert np.all(np.abs(a - b) <= 20 * R * math.sqrt(math.radians(1e-7)))
+
+
+@settings(max_examples=80, deadline=None)
+@given(kappa=st.floats(-0.5, 0.3), lead=lead_strategy, tilt=tilt_strategy, h=st.floats(0.001, 0.4), dh=st.floats(0.0, 0.2))
+@example(kappa=-0.5, lead=7.0, tilt=43.0, h=0.3125, dh=0.125)  # the edge passes the polar-angle peak
+def test_widths_grow_with_the_scallop_tolerance(kappa, lead, tilt, h, dh):
+    lead = max(lead, math.degrees(FLAT.min_lead(kappa)))
+    a = np.array(widths(kappa, lead, tilt, h))
+    b = np.array(widths(kappa, lead, tilt, h + dh))
+    assert np.all(b >= a - 1e-9)
+
+
+# ----------------------------------------------------------------- plugin
+def test_options_and_registration():
+    cls = default_registry().load("cutter", "flat")
+    assert cls is FlatCutter
+    model = cls.from_options({"radius": 3})
+    assert model.cutter == Cutter("flat", 3.0, 0.0, 50.0)
+    with pytest.raises(InputError, match="cutter.radius: must be > 0"):
+        cls.from_options({"radius": -3})
+    with pytest.raises(InputError, match="cutter.radius: is required"):
+        cls.from_options({})
+    assert {"flat", "ball", "bull"} <= set(default_registry().names("cutter"))
