@@ -24,7 +24,7 @@ def small_run(tmp_path_factory):
 
 
 EXPECTED = {"grid.npz", "grid.png", "toolpath.csv", "toolpath.png", "toolpath.cl", "small.ngc",
-            "report.json", "timing.json", "scallop.png"}
+            "report.json", "report.html", "timing.json", "scallop.png"}
 
 
 def test_run_writes_every_stage(small_run):
@@ -84,7 +84,7 @@ def test_failed_run_keeps_the_previous_good_files(small_run, tmp_path, cli):
 def test_until_grid_stops_there(small_run, tmp_path, cli):
     result = cli("run", small_run / "small.toml", "--out", tmp_path / "g", "--until", "grid")
     assert result.code == 0, result
-    assert {p.name for p in (tmp_path / "g").iterdir()} == {"grid.npz", "grid.png", "report.json", "timing.json"}
+    assert {p.name for p in (tmp_path / "g").iterdir()} == {"grid.npz", "grid.png", "report.json", "report.html", "timing.json"}
 
 
 def test_grid_command(small_run, tmp_path, cli):
