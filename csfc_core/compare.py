@@ -170,8 +170,10 @@ def row_metrics(report: Mapping[str, Any], result: Any = None) -> dict[str, Any]
     return row
 
 
-def failed_row(exc: BaseException) -> tuple[dict[str, Any], str | None]:
-    """``status`` of a failed cell (one line) and, for a bug, the traceback."""
+def failed_row(exc: BaseException, source: str | None = None) -> tuple[dict[str, Any], str | None]:
+    """``status`` of a failed cell (one line, naming the job file) and, for a bug, the traceback."""
+    if isinstance(exc, InputError):
+        return {"status": f"error: {exc.located(source=source)}"}, None
     if isinstance(exc, CsfcError):
         return {"status": f"error: {exc}"}, None
     return {"status": f"internal error: {type(exc).__name__}: {exc}"}, "".join(traceback.format_exception(exc))
@@ -186,8 +188,8 @@ class Outcome:
     timing: dict[str, float]
 
 
-def _failed(exc: BaseException, seconds: float) -> Outcome:
-    row, trace = failed_row(exc)
+def _failed(exc: BaseException, seconds: float, source: str | None = None) -> Outcome:
+    row, trace = failed_row(exc, source)
     files = {"error.txt": trace.encode()} if trace else {}
     return Outcome(row, files, {"compute_s": seconds})
 
@@ -203,7 +205,7 @@ def run_group(jobs: list[Job]) -> list[Outcome]:
         grid = make_grid(setup, registry)
     except Exception as exc:  # the whole group fails, the table goes on
         seconds = time.perf_counter() - clock
-        return [_failed(exc, seconds) for _ in jobs]
+        return [_failed(exc, seconds, jobs[0].source) for _ in jobs]
     grid_seconds = time.perf_counter() - clock
     outcomes = []
     for job in jobs:
@@ -213,7 +215,7 @@ def run_group(jobs: list[Job]) -> list[Outcome]:
             reuse = (dataclasses.replace(setup, job=job), grid, grid_seconds)
             result = run_job(job, registry, until="post", verify=True, reuse=reuse)
         except Exception as exc:
-            outcomes.append(_failed(exc, grid_seconds + time.perf_counter() - clock))
+            outcomes.append(_failed(exc, grid_seconds + time.perf_counter() - clock, job.source))
             continue
         row = {"status": "ok", **row_metrics(result.report, result)}
         timing = {k: float(v) for k, v in result.timing.items()}

@@ -255,7 +255,7 @@ def run_point(job: Job, until: str, plots: bool, bound: bool) -> Outcome:
             row["lower_bound_mm"] = b["lower_bound_mm"]
             row["ratio_to_bound"] = row["path_length_mm"] / b["lower_bound_mm"]
     except Exception as exc:
-        row, trace = failed_row(exc)
+        row, trace = failed_row(exc, job.source)
         files = {"error.txt": trace.encode()} if trace else {}
         return Outcome(row, files, {"compute_s": time.perf_counter() - clock})
     timing = {k: float(v) for k, v in result.timing.items()}

@@ -28,7 +28,8 @@ def test_plugins_json_shape(cli):
     listing = json.loads(result.out)
     for kind in ("surface", "grid", "path", "post", "machine", "verifier"):
         assert isinstance(listing[kind], list)
-    assert {"name": "expression", "module": "csfc_surfaces.expression"}.items() <= listing["surface"][0].items()
+    expression = [item for item in listing["surface"] if item["name"] == "expression"]
+    assert expression and expression[0]["module"] == "csfc_surfaces.expression"
 
 
 def test_example_list_and_print(cli):
