@@ -1,8 +1,14 @@
-"""Registers csfc's built-in grids plugins."""
+"""Registers csfc's built-in grid generators."""
 
 from csfc_core import hookimpl
 
 
 @hookimpl
 def csfc_register_grids(registry):
-    """Nothing registered yet: the grids plugins are being built."""
+    """The iso-parametric, adaptive Winslow and scallop-adapted harmonic grids."""
+    from .harmonic import HarmonicGrid
+    from .iso import IsoParametricGrid
+    from .winslow import WinslowGrid
+
+    for cls in (IsoParametricGrid, WinslowGrid, HarmonicGrid):
+        registry.add(cls)

@@ -1,0 +1,355 @@
+"""The discrete harmonic (Winslow) grid functional on corner triangles.
+
+Every cell of a structured grid of nodes ``P[i, j] = (x, y)`` is split into
+its four corner triangles (algorithms.md §1.2). At corner ``k`` the two cell
+edges leaving that corner in the xi and eta directions are ``a_k`` and
+``b_k`` (oriented so that ``J_k = a_k x b_k > 0`` for a right-handed cell) and
+
+.. math::
+
+    F_k = \\frac{a_k^T G_k a_k + b_k^T G_k b_k}{J_k \\sqrt{\\det G_k}},
+    \\qquad I_h = \\sum_{cells} \\tfrac14 \\sum_{k=1}^4 F_k ,
+
+with the metric ``G_k`` frozen at the corner node. ``G = I + p p^T`` with
+``p = (f_u, f_v)`` is the paper's Eq. (1) with the corrected cross term; with
+``G = I`` it is exactly the discrete Winslow functional. ``I_h`` is ``+inf``
+as soon as one ``J_k <= 0``: the infinite barrier that keeps every cell
+strictly convex during any descent.
+
+An optional Brackbill–Saltzman volume term ``¼ lam Σ_k w_k (J_k / A)^2``
+(per node weight ``w``, reference area ``A``) turns the functional into the
+adaptive Winslow functional used by the ``winslow`` generator.
+
+Everything is vectorised over cells with numpy slicing: a gradient costs a
+few dozen array operations on arrays of the cell count (linear in the size).
+
+Examples
+--------
+A uniform grid of squares: every corner term is 2, so ``I_h`` is twice the
+number of cells, and the gradient vanishes at interior nodes.
+
+>>> import numpy as np
+>>> x, y = np.meshgrid(np.arange(4.0), np.arange(3.0), indexing="ij")
+>>> P = np.stack([x, y], -1)
+>>> f = GridFunctional.winslow(P.shape[:2])
+>>> float(f.value(P))
+12.0
+>>> value, grad = f.value_and_gradient(P)
+>>> float(abs(grad[1:-1, 1:-1]).max())
+0.0
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: Node offsets (di, dj) inside a cell of its corners 00, 10, 11, 01.
+CORNERS = ((0, 0), (1, 0), (1, 1), (0, 1))
+
+#: For each corner triangle k: (corner index of its metric, which xi-edge
+#: (0 bottom, 1 top), which eta-edge (0 left, 1 right)).
+TRIANGLES = ((0, 0, 0), (1, 0, 1), (2, 1, 1), (3, 1, 0))
+
+#: Role of every node of a triangle: (corner of the cell, alpha, beta), where
+#: ``a`` changes by ``alpha * dx`` and ``b`` by ``beta * dx`` when that node
+#: moves by ``dx``. Order follows :data:`TRIANGLES`.
+ROLES = (
+    ((0, -1, -1), (1, 1, 0), (3, 0, 1)),
+    ((1, 1, -1), (0, -1, 0), (2, 0, 1)),
+    ((2, 1, 1), (3, -1, 0), (1, 0, -1)),
+    ((3, -1, 1), (2, 1, 0), (0, 0, -1)),
+)
+
+
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """z-component of the 2-D cross product over the last axis."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def cell_edges(P: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """xi-edges ``P[i+1, j] - P[i, j]`` and eta-edges ``P[i, j+1] - P[i, j]``."""
+    return P[1:, :] - P[:-1, :], P[:, 1:] - P[:, :-1]
+
+
+def triangle_edges(X: FloatArray, Y: FloatArray, k: int) -> tuple[FloatArray, FloatArray]:
+    """Edges ``a_k, b_k`` of corner triangle ``k`` of every cell, each (nx-1, ny-1, 2)."""
+    _, top, right = TRIANGLES[k]
+    a = X[:, 1:] if top else X[:, :-1]
+    b = Y[1:, :] if right else Y[:-1, :]
+    return a, b
+
+
+def corner_jacobians(P: FloatArray) -> FloatArray:
+    """``J_k`` of the four corner triangles of every cell, shape (4, nx-1, ny-1)."""
+    X, Y = cell_edges(P)
+    return np.stack([cross(*triangle_edges(X, Y, k)) for k in range(4)])
+
+
+def node_slice(shape: tuple[int, int], corner: int) -> tuple[slice, slice]:
+    """Slice of a node array that lines up a cell corner with the cell array."""
+    di, dj = CORNERS[corner]
+    nx, ny = shape
+    return slice(di, nx - 1 + di), slice(dj, ny - 1 + dj)
+
+
+@dataclass
+class Metric:
+    """A symmetric positive definite 2x2 metric per node: ``[[g11, g12], [g12, g22]]``."""
+
+    g11: FloatArray
+    g12: FloatArray
+    g22: FloatArray
+
+    @classmethod
+    def identity(cls, shape: tuple[int, int]) -> "Metric":
+        one = np.ones(shape)
+        return cls(one, np.zeros(shape), one.copy())
+
+    @classmethod
+    def from_control(
+        cls,
+        f_u: FloatArray,
+        f_v: FloatArray,
+        *,
+        cross_term: bool = True,
+        base: "Metric | None" = None,
+    ) -> "Metric":
+        """``base + p p^T`` with ``p = (f_u, f_v)`` (the graph-surface metric of Eq. 1).
+
+        ``cross_term=False`` drops the off-diagonal ``f_u f_v``:
+        ``base + diag(f_u^2, f_v^2)``.
+        """
+        f_u, f_v = np.asarray(f_u, float), np.asarray(f_v, float)
+        b = base if base is not None else cls.identity(f_u.shape)
+        g12 = b.g12 + (f_u * f_v if cross_term else 0.0)
+        return cls(b.g11 + f_u * f_u, np.broadcast_to(g12, f_u.shape).copy(), b.g22 + f_v * f_v)
+
+    @classmethod
+    def rank_one_sum(cls, base: "Metric", vectors: list[tuple[FloatArray, FloatArray]]) -> "Metric":
+        """``base + Σ q q^T`` over the per-node vectors ``q = (q_x, q_y)``."""
+        g11, g12, g22 = base.g11.copy(), base.g12.copy(), base.g22.copy()
+        for qx, qy in vectors:
+            g11 += qx * qx
+            g12 += qx * qy
+            g22 += qy * qy
+        return cls(g11, g12, g22)
+
+    def det(self) -> FloatArray:
+        return self.g11 * self.g22 - self.g12 * self.g12
+
+
+class GridFunctional:
+    """The discrete functional ``I_h`` over node arrays of one shape.
+
+    Parameters
+    ----------
+    shape : (nx, ny)
+        Node counts.
+    metric : Metric, optional
+        Per-node metric; identity (the Winslow functional) when omitted.
+    cell_weight : (nx-1, ny-1) array, optional
+        Multiplies each cell's contribution (default 1).
+    volume_weight : (nx, ny) array, optional
+        Node weight ``w`` of the Brackbill–Saltzman volume term.
+    volume_scale : float
+        ``lam`` of the volume term.
+    reference_area : float
+        ``A`` of the volume term (a typical corner Jacobian).
+    """
+
+    def __init__(
+        self,
+        shape: tuple[int, int],
+        metric: Metric | None = None,
+        *,
+        cell_weight: FloatArray | None = None,
+        volume_weight: FloatArray | None = None,
+        volume_scale: float = 0.0,
+        reference_area: float = 1.0,
+    ):
+        self.shape = (int(shape[0]), int(shape[1]))
+        cw = 0.25 * (np.ones((self.shape[0] - 1, self.shape[1] - 1)) if cell_weight is None else np.asarray(cell_weight, float))
+        self.is_winslow = metric is None
+        # Per triangle: metric components and the factor 1/(4 sqrt(det G)).
+        self._g: list[tuple[FloatArray, FloatArray, FloatArray] | None] = []
+        self._c: list[FloatArray] = []
+        self._vol: list[FloatArray] | None = None
+        for k in range(4):
+            corner = TRIANGLES[k][0]
+            sl = node_slice(self.shape, corner)
+            if metric is None:
+                self._g.append(None)
+                self._c.append(cw)
+            else:
+                g11, g12, g22 = metric.g11[sl], metric.g12[sl], metric.g22[sl]
+                det = g11 * g22 - g12 * g12
+                if np.any(~(det > 0)) or np.any(~(g11 > 0)):
+                    raise ValueError("metric must be positive definite at every node")
+                self._g.append((g11, g12, g22))
+                self._c.append(cw / np.sqrt(det))
+        if volume_weight is not None and volume_scale > 0:
+            w = np.asarray(volume_weight, float)
+            scale = volume_scale / reference_area**2
+            self._vol = [cw * scale * w[node_slice(self.shape, TRIANGLES[k][0])] for k in range(4)]
+
+    @classmethod
+    def winslow(cls, shape: tuple[int, int]) -> "GridFunctional":
+        """The plain discrete Winslow functional (``G = I``)."""
+        return cls(shape)
+
+    # ------------------------------------------------------------------ pieces
+    # Everything below works on separate x and y component arrays: that
+    # avoids the (..., 2) temporaries and einsum calls, about 2x faster.
+    def _triangles(self, P: FloatArray):
+        """Per triangle: (k, ax, ay, bx, by, J, N, Gax, Gay, Gbx, Gby)."""
+        X, Y = cell_edges(P)
+        Xx, Xy, Yx, Yy = X[..., 0], X[..., 1], Y[..., 0], Y[..., 1]
+        for k in range(4):
+            _, top, right = TRIANGLES[k]
+            ax, ay = (Xx[:, 1:], Xy[:, 1:]) if top else (Xx[:, :-1], Xy[:, :-1])
+            bx, by = (Yx[1:, :], Yy[1:, :]) if right else (Yx[:-1, :], Yy[:-1, :])
+            J = ax * by - ay * bx
+            g = self._g[k]
+            if g is None:
+                Gax, Gay, Gbx, Gby = ax, ay, bx, by
+            else:
+                g11, g12, g22 = g
+                Gax, Gay = g11 * ax + g12 * ay, g12 * ax + g22 * ay
+                Gbx, Gby = g11 * bx + g12 * by, g12 * bx + g22 * by
+            N = ax * Gax + ay * Gay + bx * Gbx + by * Gby
+            yield k, ax, ay, bx, by, J, N, Gax, Gay, Gbx, Gby
+
+    def cell_energies(self, P: FloatArray) -> FloatArray:
+        """Each cell's ``¼ Σ_k F_k`` (+inf for a cell with some ``J_k <= 0``)."""
+        E = np.zeros((self.shape[0] - 1, self.shape[1] - 1))
+        bad = np.zeros(E.shape, bool)
+        for k, ax, ay, bx, by, J, N, *_ in self._triangles(P):
+            bad |= ~(J > 0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                E += self._c[k] * N / J
+            if self._vol is not None:
+                E += self._vol[k] * J * J
+        E[bad] = np.inf
+        return E
+
+    def value(self, P: FloatArray) -> float:
+        """``I_h(P)``; +inf when any corner Jacobian is <= 0."""
+        return float(self.cell_energies(P).sum())
+
+    def value_and_gradient(self, P: FloatArray) -> tuple[float, FloatArray | None]:
+        """``(I_h, dI_h/dP)``; ``(inf, None)`` when any corner Jacobian is <= 0."""
+        nx, ny = self.shape
+        gXx, gXy = np.zeros((nx - 1, ny)), np.zeros((nx - 1, ny))
+        gYx, gYy = np.zeros((nx, ny - 1)), np.zeros((nx, ny - 1))
+        total = 0.0
+        for k, ax, ay, bx, by, J, N, Gax, Gay, Gbx, Gby in self._triangles(P):
+            _, top, right = TRIANGLES[k]
+            if not np.all(J > 0):
+                return np.inf, None
+            inv = self._c[k] / J
+            F = N * inv
+            total += float(F.sum())
+            # dF/da = 2 c G a / J - (F / J) dJ/da with dJ/da = (b_y, -b_x), dJ/db = (-a_y, a_x).
+            q = F / J
+            if self._vol is not None:
+                vJ = self._vol[k] * J
+                total += float((vJ * J).sum())
+                q -= 2.0 * vJ
+            inv *= 2.0
+            sx = slice(1, None) if top else slice(None, -1)
+            sy = slice(1, None) if right else slice(None, -1)
+            gXx[:, sx] += inv * Gax - q * by
+            gXy[:, sx] += inv * Gay + q * bx
+            gYx[sy, :] += inv * Gbx + q * ay
+            gYy[sy, :] += inv * Gby - q * ax
+        grad = np.zeros(P.shape)
+        gx, gy = grad[..., 0], grad[..., 1]
+        gx[1:, :] += gXx
+        gx[:-1, :] -= gXx
+        gx[:, 1:] += gYx
+        gx[:, :-1] -= gYx
+        gy[1:, :] += gXy
+        gy[:-1, :] -= gXy
+        gy[:, 1:] += gYy
+        gy[:, :-1] -= gYy
+        return total, grad
+
+    def node_hessians(self, P: FloatArray) -> FloatArray:
+        """The 2x2 diagonal blocks ``d^2 I_h / dP_n^2`` per node, shape (nx, ny, 2, 2).
+
+        Each block is the Hessian of the node's local energy (the corner
+        triangles that contain it), which is convex where all ``J_k > 0``
+        (quadratic over linear), so the blocks are positive definite there.
+        """
+        nx, ny = self.shape
+        hxx, hxy, hyy = np.zeros((nx, ny)), np.zeros((nx, ny)), np.zeros((nx, ny))
+        for k, ax, ay, bx, by, J, N, Gax, Gay, Gbx, Gby in self._triangles(P):
+            c = self._c[k]
+            g = self._g[k]
+            g11, g12, g22 = (1.0, 0.0, 1.0) if g is None else g
+            invJ = 1.0 / J
+            cJ = c * invJ
+            cJ2 = cJ * invJ
+            cNJ3 = 2.0 * N * cJ2 * invJ
+            vol2 = 2.0 * self._vol[k] if self._vol is not None else None
+            for corner, alpha, beta in ROLES[k]:
+                dNx, dNy = 2.0 * (alpha * Gax + beta * Gbx), 2.0 * (alpha * Gay + beta * Gby)
+                dJx, dJy = alpha * by - beta * ay, -alpha * bx + beta * ax
+                s = 2.0 * (alpha * alpha + beta * beta) * cJ
+                w = cNJ3 if vol2 is None else cNJ3 + vol2
+                sl = node_slice(self.shape, corner)
+                hxx[sl] += s * g11 - 2.0 * cJ2 * dNx * dJx + w * dJx * dJx
+                hxy[sl] += s * g12 - cJ2 * (dNx * dJy + dNy * dJx) + w * dJx * dJy
+                hyy[sl] += s * g22 - 2.0 * cJ2 * dNy * dJy + w * dJy * dJy
+        H = np.empty((nx, ny, 2, 2))
+        H[..., 0, 0], H[..., 0, 1], H[..., 1, 0], H[..., 1, 1] = hxx, hxy, hxy, hyy
+        return H
+
+
+class UntangleFunctional:
+    """``Σ_k max(0, delta - J_k)^2`` over all corner triangles: zero exactly when
+    every corner Jacobian is at least ``delta`` (Knupp-style untangling).
+
+    Smooth and finite everywhere, so a quasi-Newton method can start from a
+    folded grid; it has the ``value`` / ``value_and_gradient`` interface of
+    :class:`GridFunctional`.
+    """
+
+    def __init__(self, shape: tuple[int, int], delta: float):
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.delta = float(delta)
+
+    def value(self, P: FloatArray) -> float:
+        return float((np.maximum(0.0, self.delta - corner_jacobians(P)) ** 2).sum())
+
+    def value_and_gradient(self, P: FloatArray) -> tuple[float, FloatArray]:
+        X, Y = cell_edges(P)
+        gX, gY = np.zeros_like(X), np.zeros_like(Y)
+        total = 0.0
+        for k in range(4):
+            _, top, right = TRIANGLES[k]
+            a, b = triangle_edges(X, Y, k)
+            short = np.maximum(0.0, self.delta - cross(a, b))
+            total += float((short * short).sum())
+            q = (-2.0 * short)[..., None]  # dE/dJ
+            ga = q * np.stack([b[..., 1], -b[..., 0]], -1)
+            gb = q * np.stack([-a[..., 1], a[..., 0]], -1)
+            if top:
+                gX[:, 1:] += ga
+            else:
+                gX[:, :-1] += ga
+            if right:
+                gY[1:, :] += gb
+            else:
+                gY[:-1, :] += gb
+        grad = np.zeros_like(P)
+        grad[1:, :] += gX
+        grad[:-1, :] -= gX
+        grad[:, 1:] += gY
+        grad[:, :-1] -= gY
+        return total, grad
