@@ -370,6 +370,9 @@ def run_job(
         result.path, result.joints, kin = orient_and_refine(setup, result.path, registry, result.report)
         result.kinematics = kin
         result.timing["orient_s"] = time.perf_counter() - clock
+        from .timing_model import machining_time
+
+        result.report["machining_time"] = machining_time(result.path, job["post"])
 
     if last >= STAGES.index("post"):
         clock = time.perf_counter()
