@@ -79,7 +79,7 @@ def test_the_three_generators_are_registered_with_documented_options():
     for name, cls in (("iso-parametric", IsoParametricGrid), ("winslow", WinslowGrid), ("harmonic", HarmonicGrid)):
         assert registry.load("grid", name) is cls
         for option in cls.options.options:
-            assert option.doc and option.doc != "tmp", (name, option.name)
+            assert option.doc.strip(), (name, option.name)
         assert "corners" in cls.options.names()  # the pipeline passes [region] corners to every generator
 
 

@@ -47,9 +47,20 @@ generator = "harmonic"
 [path]
 strategy = "csfc"
 
+# The paper's Table 1 (iso-parametric and harmonic grids x vertical zigzag and
+# CSFC) plus the other built-in generators and strategies. A zigzag's grid is
+# constrained across its tracks only (tracks along v: the paper's "vertical").
 [compare]
-grids = ["iso-parametric", "harmonic"]
-strategies = ["zigzag", "csfc"]
+grids = ["iso-parametric", "harmonic", "winslow"]
+strategies = ["zigzag", "csfc", "adaptive-sfc", "spiral", "hilbert"]
+
+[compare.path_options]
+zigzag = { direction = "v" }
+
+[compare.grid_options]
+"iso-parametric-zigzag" = { direction = "v" }
+"harmonic-zigzag" = { direction = "v" }
+"winslow-zigzag" = { direction = "v" }
 """
 
 

@@ -497,7 +497,10 @@ class AdaptiveLoop:
                 "the scallop constraint W <= T is not met everywhere after the iteration budget; "
                 "see worst_violations (raise adapt_iterations/refinements or give a finer shape)"
             )
-        grid.info["report"] = grid_report(grid, request.strip, elapsed, families=self.families, iterations=steps, extra=extra)
+        # The last check evaluated exactly this grid: reuse its pairs.
+        grid.info["report"] = grid_report(
+            grid, request.strip, elapsed, families=self.families, iterations=steps, pairs=pairs, extra=extra
+        )
         request.progress(total, total, summary_line(grid.info["report"]))
         return grid
 

@@ -22,11 +22,11 @@ that makes a corner Jacobian non-positive (the functional is +inf there):
     halving until its local energy decreases with all its Jacobians positive.
 
 Measured (``benchmarks/grids.py``, 2 shared cores, Example 1 ridge control,
-to a relative decrease below 1e-9): 65x65 nodes — lbfgs 0.4 s, lbfgs-b
-1.0 s, newton 49 s; 257x257 nodes with :func:`minimise_nested` — lbfgs
-2.7 s, lbfgs-b 29 s (without the block preconditioner lbfgs took 14 s).
-Coloured Newton sweeps are Gauss–Seidel: they remove smooth error in
-O(n^2) sweeps, hence the default.
+to a relative decrease below 1e-9): 65x65 nodes, one level — lbfgs 0.37 s,
+lbfgs-b 1.1 s, newton 56 s; 257x257 nodes with :func:`minimise_nested` —
+lbfgs 3.1 s, lbfgs-b 7.6 s (one level: lbfgs 27 s; without the block
+preconditioner the nested lbfgs took 14 s). Coloured Newton sweeps are
+Gauss–Seidel: they remove smooth error in O(n^2) sweeps, hence the default.
 """
 
 from __future__ import annotations
@@ -105,6 +105,12 @@ def _scale(P: FloatArray) -> float:
 
 
 # -------------------------------------------------------- L-BFGS (numpy)
+def _dot(a: FloatArray, b: FloatArray) -> float:
+    """Dot product without BLAS: a multithreaded BLAS ``ddot`` on shared,
+    loaded cores was measured up to five times slower than this loop."""
+    return float(np.einsum("i,i->", a, b))
+
+
 def _preconditioner(functional, layout: Layout, P: FloatArray) -> Callable[[FloatArray], FloatArray] | None:
     """Inverse of the block diagonal of the Hessian (2x2 per interior node,
     ``c^T H c`` per sliding node), or None if the functional has no blocks."""
@@ -169,24 +175,24 @@ def _lbfgs(functional, layout, P0, f0, max_iter, ftol, gtol, callback, memory: i
         q = -g
         alphas = []
         for s_k, y_k, r_k in zip(reversed(S), reversed(Y), reversed(rho)):
-            a_k = r_k * float(s_k @ q)
+            a_k = r_k * _dot(s_k, q)
             alphas.append(a_k)
             q -= a_k * y_k
         if M is not None:
             q = M(q)
             if S:
-                q *= float(S[-1] @ Y[-1]) / float(Y[-1] @ M(Y[-1]))
+                q *= _dot(S[-1], Y[-1]) / _dot(Y[-1], M(Y[-1]))
         elif S:
-            q *= float(S[-1] @ Y[-1]) / float(Y[-1] @ Y[-1])
+            q *= _dot(S[-1], Y[-1]) / _dot(Y[-1], Y[-1])
         else:
             q *= 0.1 * h / max(float(np.abs(q).max()), 1e-300)  # first step: move nodes 0.1 cell
         for (s_k, y_k, r_k), a_k in zip(zip(S, Y, rho), reversed(alphas)):
-            q += (a_k - r_k * float(y_k @ q)) * s_k
-        slope = float(g @ q)
+            q += (a_k - r_k * _dot(y_k, q)) * s_k
+        slope = _dot(g, q)
         if slope >= 0:  # not a descent direction: restart from steepest descent
             S.clear(), Y.clear(), rho.clear()
             q = -g * (0.1 * h / max(float(np.abs(g).max()), 1e-300))
-            slope = float(g @ q)
+            slope = _dot(g, q)
         step = 1.0
         for _ in range(40):
             x_new = x + step * q
@@ -203,8 +209,8 @@ def _lbfgs(functional, layout, P0, f0, max_iter, ftol, gtol, callback, memory: i
             break  # no acceptable step: at the numerical minimum
         g_new = layout.reduce(gP, x_new)
         s_vec, y_vec = x_new - x, g_new - g
-        sy = float(s_vec @ y_vec)
-        if sy > 1e-12 * float(np.linalg.norm(s_vec) * np.linalg.norm(y_vec)):
+        sy = _dot(s_vec, y_vec)
+        if sy > 1e-12 * np.sqrt(_dot(s_vec, s_vec) * _dot(y_vec, y_vec)):
             S.append(s_vec), Y.append(y_vec), rho.append(1.0 / sy)
             if len(S) > memory:
                 S.pop(0), Y.pop(0), rho.pop(0)
