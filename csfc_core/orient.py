@@ -75,6 +75,7 @@ class Orienter:
         self.surface, self.strip, self.cutter, self.options, self.source = surface, strip, cutter, options, source
         self.retilted = 0
         self._tree = None
+        self.checks_gouges = options.gouge_check
         if options.gouge_check:
             self._samples, self._uv, self._box = _surface_samples(surface, region, spacing=min(cutter.cutter.radius / 4.0, 1.0))
             self._tree = cKDTree(self._samples)
@@ -216,20 +217,29 @@ def _planned_lead(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_]) -> 
     return np.asarray(lead, float)
 
 
-def _smooth(path: Toolpath, orienter: Orienter, on: NDArray[np.bool_]) -> Toolpath:
-    """Insert CC points where consecutive axes differ by more than the allowed step."""
+def _smooth(path: Toolpath, orienter: Orienter, on: NDArray[np.bool_], passes: int = 6) -> Toolpath:
+    """Insert CC points where consecutive axes differ by more than the allowed step,
+    and where the tool gouges halfway between two poses (tip moving straight, axis
+    turning uniformly, as a tool-centre-point controller moves it)."""
     step = np.radians(orienter.options.max_axis_step_deg)
     added_total = 0
-    for _ in range(4):  # the feed turns linearly, so one pass nearly always suffices
+    for _ in range(passes):
         idx = np.flatnonzero(on)
-        _, _, _, _, axes, _, _ = orienter.pose(path.uv[on], path.feed[on])
+        _, _, _, tips, axes, _, _ = orienter.pose(path.uv[on], path.feed[on])
         A = np.full_like(path.points, np.nan)
-        A[idx] = axes
+        T = np.full_like(path.points, np.nan)
+        A[idx], T[idx] = axes, tips
         k = np.arange(1, len(path))
         feed_seg = on[k] & on[k - 1] & (path.kinds[k] == MoveKind.FEED)
         ang = np.zeros(len(path) - 1)
         ang[feed_seg] = _angle(A[k[feed_seg] - 1], A[k[feed_seg]])
         splits = np.where(feed_seg, np.ceil(ang / step).astype(int), 1)
+        if orienter.checks_gouges:
+            seg = k[feed_seg]
+            mid_depth = orienter.gouge_depth(0.5 * (T[seg - 1] + T[seg]), _unit(A[seg - 1] + A[seg]))
+            gouging = np.zeros(len(path) - 1, bool)
+            gouging[seg - 1] = mid_depth > orienter.options.gouge_tolerance_mm
+            splits = np.where(gouging, np.maximum(splits, 2), splits)
         splits = np.maximum(splits, 1)
         if np.all(splits <= 1):
             break
