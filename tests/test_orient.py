@@ -90,7 +90,9 @@ def test_global_check_retilts_where_the_local_test_is_blind():
     blind = orient_path(path, s, region, strip, cutter, OrientOptions(gouge_check=False))
     checked = orient_path(path, s, region, strip, cutter, OrientOptions(gouge_tolerance_mm=0.002))
     assert checked.info["retilted_poses"] > 0
-    assert np.nanmax(checked.lead_rad) > np.nanmax(blind.lead_rad) + np.radians(2.0)
+    # The pass runs along u: compare the leads at the same places (checking inserts points).
+    checked_lead = np.interp(blind.uv[:, 0], checked.uv[:, 0], checked.lead_rad)
+    assert np.max(checked_lead - blind.lead_rad) > np.radians(2.0)
 
     def gouge(tp):
         req = VerifyRequest(s, Region([[0.56, 0.86], [0.71, 0.86], [0.71, 0.88], [0.56, 0.88]], domain=s.domain),
