@@ -172,10 +172,11 @@ class Orienter:
         """(rho, z, cos, sin) of points on the tool's lower surface, in the tool frame."""
         r, rc = cutter.radius, min(cutter.corner_radius, cutter.radius)
         flat = r - rc
-        profile = [(flat * f, 0.0) for f in (0.25, 0.5, 0.75, 1.0) if flat > 0]
-        for phi in np.linspace(0.0, np.pi / 2, 7)[1:] if rc > 0 else []:
+        # The rim is where a tilted flat end gouges first; inner rings catch bumps under the disc.
+        profile = [(flat * f, 0.0) for f in (0.5, 0.85, 1.0) if flat > 0]
+        for phi in np.linspace(0.0, np.pi / 2, 6)[1:] if rc > 0 else []:
             profile.append((flat + rc * np.sin(phi), rc * (1 - np.cos(phi))))
-        theta = np.linspace(0.0, 2 * np.pi, 73)[:-1]
+        theta = np.linspace(0.0, 2 * np.pi, 61)[:-1]
         rho = np.repeat([p[0] for p in profile], len(theta))
         z = np.repeat([p[1] for p in profile], len(theta))
         t = np.tile(theta, len(profile))
@@ -198,14 +199,9 @@ def orient_path(
     if not np.any(on):
         raise InputError("the path has no point on the surface", source=source, field="path")
     strip.check_gouge_free(path.uv[on, 0], path.uv[on, 1])
-    path = _smooth(path, orienter, on)
+    path, poses = _smooth(path, orienter)
     on = np.all(np.isfinite(path.uv), axis=1)
-    S, normal, feed, tips, axes, lead, tilt = orienter.pose(path.uv[on], path.feed[on])
-    T = np.full_like(path.points, np.nan)
-    A = np.full_like(path.points, np.nan)
-    L = np.full(len(path), np.nan)
-    W = np.full(len(path), np.nan)
-    T[on], A[on], L[on], W[on] = tips, axes, lead, tilt
+    _, _, _, T, A, L, W = poses
     _orient_air_moves(path, on, T, A)
     out = path.with_orientation(A, T, L, W)
     out.info = {**path.info, "retilted_poses": int(np.count_nonzero(L[on] > _planned_lead(orienter, path, on) + 1e-9))}
@@ -217,18 +213,20 @@ def _planned_lead(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_]) -> 
     return np.asarray(lead, float)
 
 
-def _smooth(path: Toolpath, orienter: Orienter, on: NDArray[np.bool_], passes: int = 6) -> Toolpath:
+def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpath, list[FloatArray]]:
     """Insert CC points where consecutive axes differ by more than the allowed step,
     and where the tool gouges halfway between two poses (tip moving straight, axis
-    turning uniformly, as a tool-centre-point controller moves it)."""
+    turning uniformly, as a tool-centre-point controller moves it).
+
+    Returns the path and its poses (points, normals, feed, tips, axes, lead, tilt;
+    NaN rows in the air); only inserted points are oriented again in later passes.
+    """
     step = np.radians(orienter.options.max_axis_step_deg)
+    on = np.all(np.isfinite(path.uv), axis=1)
+    poses = _poses(orienter, path, on, [None] * 7, np.flatnonzero(on))
     added_total = 0
-    for _ in range(passes):
-        idx = np.flatnonzero(on)
-        _, _, _, tips, axes, _, _ = orienter.pose(path.uv[on], path.feed[on])
-        A = np.full_like(path.points, np.nan)
-        T = np.full_like(path.points, np.nan)
-        A[idx], T[idx] = axes, tips
+    for level in range(passes + 1):
+        T, A = poses[3], poses[4]
         k = np.arange(1, len(path))
         feed_seg = on[k] & on[k - 1] & (path.kinds[k] == MoveKind.FEED)
         ang = np.zeros(len(path) - 1)
@@ -241,17 +239,34 @@ def _smooth(path: Toolpath, orienter: Orienter, on: NDArray[np.bool_], passes: i
             gouging[seg - 1] = mid_depth > orienter.options.gouge_tolerance_mm
             splits = np.where(gouging, np.maximum(splits, 2), splits)
         splits = np.maximum(splits, 1)
-        if np.all(splits <= 1):
+        if np.all(splits <= 1) or level == passes:
             break
-        path, added = _insert(path, splits, orienter.surface)
-        added_total += added
+        path, source_row = _insert(path, splits, orienter.surface)
+        added_total += int(np.count_nonzero(source_row < 0))
         on = np.all(np.isfinite(path.uv), axis=1)
+        kept = [np.where((source_row >= 0)[:, None] if c.ndim == 2 else source_row >= 0,
+                         c[np.maximum(source_row, 0)], np.nan) for c in poses]
+        poses = _poses(orienter, path, on, kept, np.flatnonzero(on & (source_row < 0)))
     path.info = {**path.info, "orientation_points_added": added_total}
-    return path
+    return path, poses
 
 
-def _insert(path: Toolpath, splits: NDArray[np.int_], surface: Surface) -> tuple[Toolpath, int]:
-    """Split segment k -> k+1 into ``splits[k]`` parts (linear in uv, feed turned gradually)."""
+def _poses(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_], poses: list, rows: NDArray[np.int_]) -> list:
+    """Fill the pose columns of ``rows`` (full-length arrays, NaN where not on the surface)."""
+    n = len(path)
+    shapes = [3, 3, 3, 3, 3, 0, 0]
+    poses = [np.full((n, w) if w else n, np.nan) if c is None else c for c, w in zip(poses, shapes)]
+    if len(rows):
+        for column, value in zip(poses, orienter.pose(path.uv[rows], path.feed[rows])):
+            column[rows] = value
+    return poses
+
+
+def _insert(path: Toolpath, splits: NDArray[np.int_], surface: Surface) -> tuple[Toolpath, NDArray[np.int_]]:
+    """Split segment k -> k+1 into ``splits[k]`` parts (linear in uv, feed turned gradually).
+
+    Returns the new path and, per row, the row of ``path`` it is (-1 for new points).
+    """
     n = len(path)
     counts = np.ones(n, int)
     counts[1:] = splits  # point k is preceded by splits[k-1] - 1 new points
@@ -275,7 +290,8 @@ def _insert(path: Toolpath, splits: NDArray[np.int_], surface: Surface) -> tuple
         points[new] = d.S
         normals[new] = _unit(np.cross(d.Su, d.Sv))
     cells = path.cells[seg] if path.cells is not None else None
-    return Toolpath(uv, points, normals, feed, kinds, cells=cells, info=dict(path.info)), total - n
+    source_row = np.where(original, seg, -1)
+    return Toolpath(uv, points, normals, feed, kinds, cells=cells, info=dict(path.info)), source_row
 
 
 def _surface_samples(surface: Surface, region: Region | None, spacing: float):
