@@ -231,13 +231,38 @@ def sweep(
 
 @app.command()
 def verify(
-    job: str = typer.Argument(..., help="Job file (TOML) the path was made for."),
-    cl: Path = typer.Argument(..., help="CL path (APT CLDATA, toolpath.cl) to verify."),
+    job: str = typer.Argument(..., help="Job file (TOML) the path was made for, or a built-in example name."),
+    cl: Path = typer.Argument(..., help="CL path (APT CLDATA, e.g. toolpath.cl) to verify."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Write verify.json and scallop.png into this folder."),
 ) -> None:
     """Machine a CL path virtually and report scallops, gouges and uncut area."""
-    from .pipeline import _optional_core
+    from .output import OutputSet
+    from .pipeline import prepare, verify_toolpath
 
-    _optional_core("verify", "csfc verify (virtual machining)")
+    try:
+        data = cl.read_bytes()
+    except OSError as exc:
+        raise InputError(f"cannot read CL file: {exc.strerror}", source=str(cl)) from None
+    with _job_file(job) as path:
+        loaded = _load(path)
+        registry = _registry()
+        setup = prepare(loaded, registry)
+        toolpath = registry.load("post", "apt-cl")().read(data, source=str(cl))
+        with progress_bar() as progress:
+            report, png = verify_toolpath(setup, toolpath, registry, progress)
+    h = loaded.scallop
+    stdout.print(
+        f"verified {cl} ({report['verifier']}): max scallop {report['max_scallop_mm']:.4f} mm "
+        f"(p99 {report['p99_scallop_mm']:.4f}, tolerance {h:g}), max gouge {report['max_gouge_mm']:.4f} mm, "
+        f"uncut {100 * report['uncut_fraction']:.2f} %",
+        markup=False,
+    )
+    if out is not None:
+        files = OutputSet()
+        files.add_json("verify.json", {k: v for k, v in report.items() if k not in ("time_s", "pairs_per_second")})
+        if png is not None:
+            files.add("scallop.png", png)
+        files.commit(out)
 
 
 @app.command()

@@ -1,22 +1,48 @@
-"""Generate reference pages of the docs from the code itself.
+"""Generate the reference pages of the docs from the code itself.
 
-``python -m csfc_core.docgen docs`` rewrites ``docs/job-file.md`` (from the
-job schemas and the installed plugins' option schemas) and ``docs/hooks.md``
-(from :mod:`csfc_core.hookspecs`). A test fails when a committed page differs
-from what the code declares, so the reference cannot drift.
+``python -m csfc_core.docgen docs`` rewrites four pages of ``docs/``:
+
+* ``job-file.md``: every job-file key, from :data:`csfc_core.job.CORE_SECTIONS`
+  and the option schemas of csfc's built-in plugins;
+* ``hooks.md``: every hook, from :mod:`csfc_core.hookspecs`;
+* ``cli.md``: every command's help text, from the typer app of
+  :mod:`csfc_core.cli` (rendered by click at a fixed width);
+* ``plugin-reference.md``: every built-in plugin with its description,
+  docstring and options.
+
+Only plugins of the ``csfc`` distribution itself are documented, so a
+third-party plugin installed in the same environment does not change the
+pages. A test fails when a committed page differs from what the code
+declares, so the reference cannot drift.
+
+Examples
+--------
+>>> from csfc_core.schema import LOOPS
+>>> type_name(LOOPS)
+'list of lists of lists of 2 numbers'
+>>> plain_rst("Builds a :class:`~csfc_core.geometry.Surface` from ``[surface]``.")
+'Builds a `Surface` from `[surface]`.'
 """
 
 from __future__ import annotations
 
 import inspect
+import re
 import sys
 from pathlib import Path
+from typing import Any
 
 from . import hookspecs
-
+from .interfaces import KINDS
 from .job import CORE_SECTIONS
-from .registry import Registry, default_registry
-from .schema import REQUIRED, Option, Schema
+from .registry import Registration, Registry, default_registry
+from .schema import REQUIRED, ListOf, Option, Schema, ValueType
+
+#: The distribution whose plugins the reference documents.
+BUILTIN_PACKAGE = "csfc"
+
+#: Width the CLI help is rendered at (the terminal width does not matter).
+HELP_WIDTH = 88
 
 HEADER = """\
 # Job file reference
@@ -26,8 +52,52 @@ against the job file's folder. Unknown sections and keys are errors (with a
 did-you-mean hint); every error names the file, the field and the reason.
 Units are millimetres and degrees.
 
-This page is generated from the code (`python -m csfc_core.docgen`).
+This page is generated from the code (`python -m csfc_core.docgen docs`).
 """
+
+#: Section of the plugin reference for each kind, with the job key that selects it.
+KIND_TITLES = {
+    "surface": ("Surfaces", "`[surface] kind`"),
+    "cutter": ("Cutters", "`[cutter] kind`"),
+    "grid": ("Grid generators", "`[grid] generator`"),
+    "path": ("Path strategies", "`[path] strategy`"),
+    "machine": ("Machines", "`[machine] model`"),
+    "post": ("Postprocessors", "`[post] formats`"),
+    "verifier": ("Verifiers", "`[verify] verifier`"),
+    "example": ("Example jobs", "`csfc example NAME`, `csfc run NAME`"),
+}
+
+
+# ------------------------------------------------------------------ helpers
+def type_name(value_type: ValueType) -> str:
+    """Readable name of an option type, with nested lists spelled out."""
+    if isinstance(value_type, ListOf):
+        size = f"{value_type.length} " if value_type.length is not None else ""
+        return f"list of {size}{_plural(type_name(value_type.item))}"
+    return value_type.name
+
+
+def _plural(name: str) -> str:
+    if name.startswith("list of "):
+        return "lists of " + name[len("list of ") :]
+    return name + "s"
+
+
+_ROLE = re.compile(r":[a-z]+:`~?([^`<]*?)(?:\s*<[^>]*>)?`")
+
+
+def plain_rst(text: str) -> str:
+    """Docstring text with reST roles and double backquotes as Markdown code."""
+
+    def role(match: re.Match[str]) -> str:
+        target = match.group(1).strip()
+        return f"`{target.rsplit('.', 1)[-1]}`" if "~" in match.group(0) else f"`{target}`"
+
+    return _ROLE.sub(role, text).replace("``", "`")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split()).replace("|", "\\|")
 
 
 def _default(option: Option) -> str:
@@ -54,13 +124,21 @@ def _bounds(option: Option) -> str:
 
 
 def schema_table(schema: Schema) -> str:
+    """A Markdown table of a schema's options: key, type, default, unit, constraints, meaning."""
     rows = ["| key | type | default | unit | constraints | meaning |", "|---|---|---|---|---|---|"]
     for o in schema.options:
-        doc = " ".join(o.doc.split()).replace("|", "\\|")
-        rows.append(f"| `{o.name}` | {o.type.name} | {_default(o)} | {o.unit} | {_bounds(o)} | {doc} |")
+        rows.append(
+            f"| `{o.name}` | {type_name(o.type)} | {_default(o)} | {o.unit} | {_bounds(o)} | {_one_line(o.doc)} |"
+        )
     return "\n".join(rows)
 
 
+def builtin(registry: Registry, kind: str) -> list[Registration]:
+    """csfc's own registrations of a kind, by name."""
+    return [r for r in registry.registrations(kind) if r.package == BUILTIN_PACKAGE]
+
+
+# ------------------------------------------------------------------ job file
 def job_reference(registry: Registry) -> str:
     out = [HEADER]
     for section in CORE_SECTIONS.values():
@@ -68,7 +146,7 @@ def job_reference(registry: Registry) -> str:
         out.append(section.doc + (" This section is required." if section.required else "") + "\n")
         out.append(schema_table(section.schema) + "\n")
         if section.plugin_kind:
-            for reg in registry.registrations(section.plugin_kind):
+            for reg in builtin(registry, section.plugin_kind):
                 cls = reg.load()
                 if not cls.options.options:
                     continue
@@ -78,27 +156,103 @@ def job_reference(registry: Registry) -> str:
     return "\n".join(out)
 
 
+# --------------------------------------------------------------------- hooks
 def hook_reference() -> str:
     out = [
         "# Hook reference\n",
         "Every hook csfc calls, generated from `csfc_core/hookspecs.py`. Implement a hook with",
-        "`@csfc_core.hookimpl` in the module your `csfc.plugins` entry point names.\n",
+        "`@csfc_core.hookimpl` in the module your `csfc.plugins` entry point names; the",
+        "[plugin guide](plugins.md) shows a whole package.\n",
     ]
     for name, kind in hookspecs.HOOK_KINDS.items():
         func = getattr(hookspecs, name)
-        out.append(f"## `{name}{inspect.signature(func)}`\n")
-        out.append(f"Registers **{kind}** plugins.\n")
-        out.append(inspect.cleandoc(func.__doc__ or "") + "\n")
+        signature = str(inspect.signature(func)).replace("'", "").replace('"', "")
+        out.append(f"## `{name}{signature}`\n")
+        out.append(f"Registers **{kind}** plugins (base class `{KINDS[kind].__name__}`).\n")
+        out.append(plain_rst(inspect.cleandoc(func.__doc__ or "")) + "\n")
+    return "\n".join(out)
+
+
+# ----------------------------------------------------------------------- CLI
+def cli_reference() -> str:
+    """Every command's ``--help``, rendered by click exactly as the terminal shows it."""
+    import typer.main
+
+    from .cli import app
+
+    command = typer.main.get_command(app)
+    # typer 0.29 vendors click (typer._click); older versions use click itself.
+    click = sys.modules[type(command).__mro__[1].__module__]
+    root = click.Context(command, info_name="csfc", terminal_width=HELP_WIDTH, max_content_width=HELP_WIDTH)
+    out = [
+        "# CLI reference\n",
+        "Every command of `csfc` with its `--help` text, generated from the typer app in",
+        "`csfc_core/cli.py`. Any command also takes `--debug` (a traceback instead of the",
+        "one-line `error:` message). Exit codes: 0 success, 2 invalid input, 1 internal error.\n",
+        "```text\n" + command.get_help(root).rstrip() + "\n```\n",
+    ]
+    for name in command.list_commands(root):
+        sub = command.get_command(root, name)
+        ctx = click.Context(sub, info_name=name, parent=root, terminal_width=HELP_WIDTH, max_content_width=HELP_WIDTH)
+        out.append(f"## `csfc {name}`\n")
+        out.append("```text\n" + sub.get_help(ctx).rstrip() + "\n```\n")
+    return "\n".join(out)
+
+
+# ------------------------------------------------------------------- plugins
+def _docstring(target: Any) -> str:
+    doc = inspect.getdoc(target) if isinstance(target, type) else None
+    return plain_rst(doc) if doc else ""
+
+
+def plugin_reference(registry: Registry) -> str:
+    out = [
+        "# Built-in plugins\n",
+        "Every plugin that csfc itself registers, generated from the registry",
+        "(`python -m csfc_core.docgen docs`). `csfc plugins` lists what is installed,",
+        "third-party plugins included. The keys each plugin reads are also in the",
+        "[job file reference](job-file.md).\n",
+    ]
+    for kind in KINDS:
+        title, selector = KIND_TITLES[kind]
+        out.append(f"## {title}\n")
+        out.append(f"Selected by {selector}; base class `{KINDS[kind].__name__}`.\n")
+        for reg in builtin(registry, kind):
+            target = reg.load()
+            out.append(f"### `{reg.name}`\n")
+            facts = [f"module `{reg.module}`"]
+            extension = getattr(target, "extension", None)
+            if isinstance(extension, str):
+                facts.append(f"writes `*{extension}`")
+            out.append(f"{reg.description} ({', '.join(facts)})\n")
+            doc = _docstring(target)
+            if doc and doc.strip().rstrip(".") != reg.description.strip().rstrip("."):
+                out.append(doc + "\n")
+            options = getattr(target, "options", None)
+            if isinstance(options, Schema) and options.options:
+                out.append(schema_table(options) + "\n")
     return "\n".join(out)
 
 
 def pages(registry: Registry) -> dict[str, str]:
     """File name (inside docs/) -> generated text."""
-    return {"job-file.md": job_reference(registry), "hooks.md": hook_reference()}
+    return {
+        "job-file.md": job_reference(registry),
+        "hooks.md": hook_reference(),
+        "cli.md": cli_reference(),
+        "plugin-reference.md": plugin_reference(registry),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write the generated pages into the folder given (default ``docs``)."""
+    args = sys.argv[1:] if argv is None else argv
+    folder = Path(args[0] if args else "docs")
+    for name, text in pages(default_registry()).items():
+        (folder / name).write_text(text, encoding="utf-8")
+        print(f"wrote {folder / name}")
+    return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
-    folder = Path(sys.argv[1] if len(sys.argv) > 1 else "docs")
-    for name, text in pages(default_registry()).items():
-        (folder / name).write_text(text)
-        print(f"wrote {folder / name}")
+    sys.exit(main())

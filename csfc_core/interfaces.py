@@ -205,6 +205,15 @@ class Postprocessor(Plugin):
     def write(self, request: PostRequest) -> bytes:
         """Return the whole program; raise InputError for unreachable poses."""
 
+    def read(self, data: bytes, source: str) -> Toolpath:
+        """Read a program back as a CL path (tips, axes, kinds), for ``csfc verify``.
+
+        Dialects that cannot be read back keep this default, which says so.
+        """
+        from .errors import NotAvailableError
+
+        raise NotAvailableError(f"the {self.name} postprocessor cannot read programs back", source=source)
+
 
 # ----------------------------------------------------------------- verifiers
 @dataclass

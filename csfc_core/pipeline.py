@@ -243,15 +243,18 @@ def _verify_options(job: Job) -> dict[str, Any]:
     return options
 
 
-def verify_result(setup: Setup, result: "RunResult", registry: Registry, progress: Progress) -> None:
-    """Virtual machining of the CL path with the job's verifier (``[verify] verifier``)."""
+def verify_toolpath(
+    setup: Setup, toolpath: Toolpath, registry: Registry, progress: Progress = no_progress
+) -> tuple[dict[str, Any], bytes | None]:
+    """Virtual machining of a CL path with the job's verifier (``[verify] verifier``):
+    the report and, when the verifier draws one, the scallop map PNG."""
     job = setup.job
     verifier = registry.load("verifier", job.plugin_name("verify"))()
     request = VerifyRequest(
         surface=setup.surface,
         region=setup.region,
         cutter=setup.cutter.cutter,
-        toolpath=result.path,
+        toolpath=toolpath,
         scallop=job.scallop,
         options=_verify_options(job),
         progress=progress,
@@ -261,9 +264,16 @@ def verify_result(setup: Setup, result: "RunResult", registry: Registry, progres
     except InputError as exc:
         raise _located(job, exc) from None
     picture = getattr(verifier, "scallop_png", None)
-    if callable(picture):
-        result.outputs.add("scallop.png", picture())
-    result.report["verification"] = {"verifier": job.plugin_name("verify"), "status": "done", **report}
+    png = picture() if callable(picture) else None
+    return {"verifier": job.plugin_name("verify"), "status": "done", **report}, png
+
+
+def verify_result(setup: Setup, result: "RunResult", registry: Registry, progress: Progress) -> None:
+    """Verify the run's CL path; the report goes into report.json, the map into scallop.png."""
+    report, png = verify_toolpath(setup, result.path, registry, progress)
+    if png is not None:
+        result.outputs.add("scallop.png", png)
+    result.report["verification"] = report
 
 
 #: Report keys that measure the machine, not the job: kept out of report.json

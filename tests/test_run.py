@@ -91,3 +91,36 @@ def test_grid_command(small_run, tmp_path, cli):
     result = cli("grid", small_run / "small.toml", "--out", tmp_path / "g2")
     assert result.code == 0, result
     assert (tmp_path / "g2" / "grid.npz").exists()
+
+
+def test_verify_command_reads_the_cl_file_back(small_run, tmp_path, cli):
+    report = json.loads((small_run / "out" / "report.json").read_text())["verification"]
+    result = cli("verify", small_run / "small.toml", small_run / "out" / "toolpath.cl", "--out", tmp_path / "v")
+    assert result.code == 0, result
+    again = json.loads((tmp_path / "v" / "verify.json").read_text())
+    # CLDATA keeps 4 decimals: the same path, verified again, gives the same figures.
+    assert again["max_scallop_mm"] == pytest.approx(report["max_scallop_mm"], rel=0.02, abs=1e-3)
+    assert again["max_gouge_mm"] == pytest.approx(report["max_gouge_mm"], abs=2e-3)
+    assert (tmp_path / "v" / "scallop.png").exists()
+
+
+def test_verify_catches_a_lowered_tool(small_run, tmp_path, cli):
+    import re
+
+    text = (small_run / "out" / "toolpath.cl").read_text()
+
+    def lower(match):
+        x, y, z, rest = match.group(1), match.group(2), float(match.group(3)), match.group(4)
+        return f"GOTO/{x}, {y}, {z - 0.2:.4f}, {rest}"
+
+    lowered = re.sub(r"GOTO/([-\d.]+), ([-\d.]+), ([-\d.]+), (.*)", lower, text)
+    (tmp_path / "low.cl").write_text(lowered)
+    result = cli("verify", small_run / "small.toml", tmp_path / "low.cl", "--out", tmp_path / "v")
+    assert result.code == 0, result
+    gouge = json.loads((tmp_path / "v" / "verify.json").read_text())["max_gouge_mm"]
+    assert gouge == pytest.approx(0.2, abs=0.03)
+
+
+def test_verify_rejects_a_missing_cl_file(small_run, tmp_path, cli):
+    result = cli("verify", small_run / "small.toml", tmp_path / "none.cl")
+    assert result.code == 2 and "none.cl: cannot read CL file" in result.err

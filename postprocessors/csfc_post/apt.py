@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from csfc_core.errors import InputError
 from csfc_core.interfaces import Postprocessor, PostRequest
-from csfc_core.model import MoveKind
+from csfc_core.model import MoveKind, Toolpath
 
 from .common import (
     LENGTH_DECIMALS,
@@ -65,6 +65,17 @@ class AptClPost(Postprocessor):
     name = "apt-cl"
     description = "APT CLDATA (.cl): GOTO/x,y,z,i,j,k tool tips and axes in part coordinates, mm"
     extension = ".cl"
+
+    def read(self, data: bytes, source: str) -> Toolpath:
+        """The CL path of a CLDATA file: tips, unit axes and move kinds (no CC points)."""
+        tips, axes, kinds, _ = read_cldata(data.decode("utf-8", errors="replace"))
+        if len(tips) < 2:
+            raise InputError("has fewer than two GOTO statements", source=source)
+        step = np.diff(tips, axis=0, append=tips[-1:] + (tips[-1:] - tips[-2:-1]))
+        length = np.linalg.norm(step, axis=1, keepdims=True)
+        feed = np.divide(step, length, out=np.zeros_like(step), where=length > 0)
+        uv = np.full((len(tips), 2), np.nan)  # CLDATA carries no cutter-contact points
+        return Toolpath(uv, tips, axes, feed, kinds, axes=axes, tips=tips, info={"source": source})
 
     def write(self, request: PostRequest) -> bytes:
         poses = poses_of(request, need_kinematics=False)
