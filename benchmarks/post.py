@@ -7,6 +7,9 @@
   segment, TCP off) per built-in machine on a synthetic finishing path, with
   the points a uniform subdivision would add per metre to meet a tolerance
   (sagitta scaling: m = ceil(sqrt(err / tol)) sub-segments).
+* Example 1 through the real stages: orientation poses per second (with the
+  global gouge check), and per machine the points the kinematic-error
+  refinement inserts per metre and the IK + LinuxCNC rate on that path.
 
 Run: ``python benchmarks/post.py [--sizes 100000 1000000] [--tolerance 0.01]``.
 """
@@ -124,6 +127,54 @@ def kinematic_errors(n: int, tolerance: float) -> dict:
     return report
 
 
+def example1_pipeline(machines: list[str]) -> dict:
+    """Example 1 (``unimodal``, harmonic grid + CSFC): poses per second of the orientation stage
+    (lead, smooth turns, global gouge check), and for each machine the points the kinematic-error
+    refinement really inserts per metre of cutting path, and its inverse kinematics + LinuxCNC rate."""
+    from csfc_core.job import load_job_text
+    from csfc_core.kinematic import limit_kinematic_error
+    from csfc_core.orient import Orienter, OrientOptions, orient_path
+    from csfc_core.pipeline import make_grid, make_path, prepare
+    from csfc_core.registry import default_registry
+    from pathlib import Path
+
+    registry = default_registry()
+    text = registry.load("example", "unimodal").text
+    job = load_job_text(text, source="unimodal.toml", base_dir=Path("."), registry=registry, name="unimodal")
+    setup = prepare(job, registry)
+    cc = make_path(setup, make_grid(setup, registry), registry)
+    options = OrientOptions(gouge_tolerance_mm=job.gouge_tolerance)
+    orienter = Orienter(setup.surface, setup.strip, setup.cutter, options, region=setup.region)
+    t0 = time.perf_counter()
+    oriented = orient_path(cc, setup.surface, setup.region, setup.strip, setup.cutter, options, orienter=orienter)
+    orient_s = time.perf_counter() - t0
+    metres = oriented.metrics()["cutting_length_mm"] / 1000.0
+    out = {
+        "cc_points": len(cc),
+        "oriented_poses": len(oriented),
+        "orientation_s": round(orient_s, 3),
+        "orientation_poses_per_s": round(len(oriented) / orient_s),
+        "machines": {},
+    }
+    for name in machines:
+        kin = registry.load("machine", name)().build({"tcp": False, "tool_length": setup.cutter.cutter.length})
+        t0 = time.perf_counter()
+        refined, joints, report = limit_kinematic_error(oriented, kin, orienter, job.kinematic_tolerance)
+        refine_s = time.perf_counter() - t0
+        request = PostRequest(refined, setup.cutter.cutter, kin, job["post"], "unimodal")
+        t0 = time.perf_counter()
+        LinuxcncPost().write(request)
+        post_s = time.perf_counter() - t0
+        out["machines"][name] = {
+            "points_added": report["points_added"],
+            "points_added_per_m": round(report["points_added"] / metres, 2),
+            "max_error_mm": round(report["max_error_mm"], 5),
+            "refine_s": round(refine_s, 3),
+            "ik_and_linuxcnc_poses_per_s": round(len(refined) / post_s),
+        }
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
@@ -136,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
         "numpy": np.__version__,
         "throughput": throughput(args.sizes),
         "kinematic_error": kinematic_errors(args.error_poses, args.tolerance),
+        "example1": example1_pipeline(sorted(BUILTIN_MACHINES)),
     }
     json.dump(result, sys.stdout, indent=2)
     sys.stdout.write("\n")
