@@ -213,6 +213,10 @@ def _planned_lead(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_]) -> 
     return np.asarray(lead, float)
 
 
+#: A change of feed direction larger than this is a turn of the path, taken on the spot.
+PIVOT_TURN_DEG = 20.0
+
+
 def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpath, list[FloatArray]]:
     """Insert CC points where consecutive axes differ by more than the allowed step,
     and where the tool gouges halfway between two poses (tip moving straight, axis
@@ -232,6 +236,11 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
         ang = np.zeros(len(path) - 1)
         ang[feed_seg] = _angle(A[k[feed_seg] - 1], A[k[feed_seg]])
         splits = np.where(feed_seg, np.ceil(ang / step).astype(int), 1)
+        # A turn of the path (not a change of the surface) is taken by turning about the contact point.
+        turn = np.zeros(len(path) - 1)
+        turn[feed_seg] = _angle(path.feed[k[feed_seg] - 1], path.feed[k[feed_seg]])
+        pivot = (splits > 1) & (turn > np.radians(PIVOT_TURN_DEG))
+        splits = np.where(pivot, splits + 1, splits)  # + the arrival pose at the corner
         if orienter.checks_gouges:
             seg = k[feed_seg]
             mid_depth = orienter.gouge_depth(0.5 * (T[seg - 1] + T[seg]), _unit(A[seg - 1] + A[seg]))
@@ -241,7 +250,7 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
         splits = np.maximum(splits, 1)
         if np.all(splits <= 1) or level == passes:
             break
-        path, source_row = _insert(path, splits, orienter.surface)
+        path, source_row = _insert(path, splits, orienter.surface, pivot)
         added_total += int(np.count_nonzero(source_row < 0))
         on = np.all(np.isfinite(path.uv), axis=1)
         kept = [np.where((source_row >= 0)[:, None] if c.ndim == 2 else source_row >= 0,
@@ -262,10 +271,16 @@ def _poses(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_], poses: lis
     return poses
 
 
-def _insert(path: Toolpath, splits: NDArray[np.int_], surface: Surface) -> tuple[Toolpath, NDArray[np.int_]]:
-    """Split segment k -> k+1 into ``splits[k]`` parts (linear in uv, feed turned gradually).
+def _insert(
+    path: Toolpath, splits: NDArray[np.int_], surface: Surface, pivot: NDArray[np.bool_] | None = None
+) -> tuple[Toolpath, NDArray[np.int_]]:
+    """Split segment k -> k+1 into ``splits[k]`` parts, the feed direction turned gradually.
 
-    Returns the new path and, per row, the row of ``path`` it is (-1 for new points).
+    The new points run along the segment (linear in uv) - or, where ``pivot[k]``
+    (the path turns at point k+1), they all sit on point k+1: the segment is cut
+    with its own orientation and the tool then turns about the contact point,
+    so its strip sweeps the inside of the corner. Returns the new path and, per
+    row, the row of ``path`` it is (-1 for new points).
     """
     n = len(path)
     counts = np.ones(n, int)
@@ -276,8 +291,14 @@ def _insert(path: Toolpath, splits: NDArray[np.int_], surface: Surface) -> tuple
     j = np.arange(total) - first[seg] + 1  # 1..counts[seg]
     t = (j / counts[seg])[:, None]
     prev = np.maximum(seg - 1, 0)
-    uv = (1 - t) * path.uv[prev] + t * path.uv[seg]
-    feed = _unit((1 - t) * path.feed[prev] + t * path.feed[seg])
+    turning = np.zeros(total, bool)
+    if pivot is not None:
+        turning = np.concatenate([[False], pivot])[seg]
+    t_uv = np.where(turning[:, None], 1.0, t)
+    # Turning on the spot: the first new point arrives with the old feed, the last row has the new one.
+    t_feed = np.where(turning[:, None], (j[:, None] - 1) / np.maximum(counts[seg] - 1, 1)[:, None], t)
+    uv = (1 - t_uv) * path.uv[prev] + t_uv * path.uv[seg]
+    feed = _unit((1 - t_feed) * path.feed[prev] + t_feed * path.feed[seg])
     original = j == counts[seg]
     uv[original] = path.uv[seg[original]]
     feed[original] = path.feed[seg[original]]

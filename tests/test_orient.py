@@ -71,6 +71,9 @@ def test_a_right_angle_turn_gets_intermediate_orientations():
     assert steps.max() <= 3.0 + 1e-6
     # The axis turns by 2 * 10 * sin(45 deg) ~ 14 deg at the corner: at least 4 points inserted.
     assert out.info["orientation_points_added"] >= 4
+    # The path turns on the spot: the tool turns about the corner's contact point.
+    at_corner = np.all(np.isclose(out.uv, [0.5, 0.2]), axis=1)
+    assert at_corner.sum() >= 5
     on_surface = s.point(out.uv[:, 0], out.uv[:, 1])
     assert np.allclose(on_surface, out.points)
 
