@@ -155,8 +155,13 @@ def _flatten(entity, tolerance: float, name: str, label: str) -> FloatArray:
         closed_flag = kind in ("LWPOLYLINE", "POLYLINE") and bool(getattr(entity, "is_closed", False))
         p = ezpath.make_path(entity)
         pts = np.array([(q.x, q.y) for q in p.flattening(tolerance, segments=16)], dtype=float)
-        if closed_flag and len(pts) and np.linalg.norm(pts[0] - pts[-1]) > 0:
-            pts = np.vstack([pts, pts[:1]])
+        if closed_flag and len(pts):
+            # Flattening a closing bulge may end a rounding error away from the start: snap, don't add.
+            scale = max(1.0, float(np.abs(pts).max()))
+            if np.linalg.norm(pts[0] - pts[-1]) <= 1e-9 * scale:
+                pts[-1] = pts[0]
+            else:
+                pts = np.vstack([pts, pts[:1]])
         return pts
     except InputError:
         raise

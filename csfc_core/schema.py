@@ -109,7 +109,9 @@ class ListOf(ValueType):
     @property
     def name(self) -> str:  # type: ignore[override]
         size = f"{self.length} " if self.length is not None else ""
-        return f"list of {size}{self.item.name}s"
+        item = self.item.name
+        plural = "lists" + item[4:] if item.startswith("list ") else item + "s"
+        return f"list of {size}{plural}"
 
     def convert(self, value):
         if not isinstance(value, list):

@@ -264,3 +264,20 @@ def test_report_closed_form_on_a_plane():
     assert report["min_jacobian"] == pytest.approx(0.1 * 0.25) and report["max_jacobian"] == pytest.approx(0.025)
     assert report["worst_violations"][0]["family"] == "eta" and report["time_s"] == 0.25
     assert grid_report(grid, strip, 0.0, families="xi")["violating_pairs"] == 0
+
+
+def test_iso_never_settles_on_a_grid_without_cells():
+    """A curved region with a hole: the chosen grid has active cells and satisfies W <= T
+    (a trial grid without active cells must never count as feasible)."""
+    from csfc_cutters.flat import FlatCutter
+
+    t = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    disc = np.column_stack([0.5 + 0.3 * np.cos(t), 0.5 + 0.3 * np.sin(t)])
+    hole = np.column_stack([0.5 + 0.08 * np.cos(t), 0.5 + 0.08 * np.sin(t)])
+    surface = Plane()
+    region = Region(disc, [hole], domain=surface.domain)
+    strip = StripModel(surface, FlatCutter(Cutter("flat", 3.0)), 0.5, lead_deg=5.0)
+    generator = Registry.from_entry_points().load("grid", "iso-parametric")()
+    grid = generator.generate(GridRequest(surface, region, strip, {}))
+    assert grid.active.sum() > 10
+    assert grid.info["report"]["violating_pairs"] == 0

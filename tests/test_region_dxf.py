@@ -182,3 +182,18 @@ def test_loops_closed_by_their_points_and_tiny_gaps(tmp_path):
     assert region.area == pytest.approx(90 * 50 - 100, abs=0.01)
     with pytest.raises(InputError, match="polyline is not closed"):
         load(save(tmp_path, doc), tolerance=1e-6)
+
+
+def test_closed_polyline_ending_in_a_bulge_arc(tmp_path):
+    """A closed polyline whose closing segment is a bulge arc is one loop, arc included
+    (flattening may end a rounding error away from the start point)."""
+    doc = ezdxf.new(units=4)
+    # (x, y, start_width, end_width, bulge): a rounded plate whose last segment is an arc.
+    doc.modelspace().add_lwpolyline(
+        [(0.1, 0.1, 0, 0, 0), (0.9, 0.1, 0, 0, 0), (0.9, 0.9, 0, 0, 0), (0.1, 0.9, 0, 0, 0.2)],
+        format="xyseb", close=True,
+    )
+    path = tmp_path / "plate.dxf"
+    doc.saveas(path)
+    region = load_dxf_region(path, domain=((0.0, 1.0), (0.0, 1.0)), source="plate.dxf")
+    assert region.area > 0.64  # the square plus the bulge on its left side

@@ -64,7 +64,10 @@ class IsoParametricGrid(GridGenerator):
             nonlocal checks
             checks += 1
             uv = nodes(shape)
-            xi, eta = grid_pairs(uv, cell_mask(uv, region, opts["hole_blocks"]), request.strip, fam)
+            mask = cell_mask(uv, region, opts["hole_blocks"])
+            if not mask.any():  # too coarse to have a single cell inside the region
+                return False
+            xi, eta = grid_pairs(uv, mask, request.strip, fam)
             request.progress(checks, checks + 1, f"trying {shape[0]}x{shape[1]} nodes")
             return not (np.any(xi.violated()) or np.any(eta.violated()))
 

@@ -1,0 +1,1 @@
+"""A csfc path strategy that cuts along the diagonals of the grid."""
