@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .compare import Outcome, csv_text, failed_row, row_metrics
+from .compare import COLUMNS, Outcome, csv_text, failed_row, row_metrics
 from .errors import InputError, NotAvailableError
 from .job import CORE_SECTIONS, MAX_JOB_BYTES, Job, load_job, load_job_text, validate_job
 from .output import OutputSet, json_bytes
@@ -79,18 +79,8 @@ SETTINGS = Schema(
 #: Sections a sweep may not change (they configure other commands).
 NOT_SWEPT = ("compare",)
 
-RESULT_COLUMNS = [
-    ("path_length_mm", "path length (mm)"),
-    ("ratio_to_bound", "length / bound"),
-    ("turns", "turns"),
-    ("retracts", "retracts"),
-    ("machining_time_s", "machining time (s)"),
-    ("max_scallop_mm", "max scallop (mm)"),
-    ("p99_scallop_mm", "p99 scallop (mm)"),
-    ("max_gouge_mm", "max gouge (mm)"),
-    ("uncut_fraction", "uncut fraction"),
-    ("status", "status"),
-]
+#: The result columns of a sweep: compare's, less the matrix coordinates.
+RESULT_COLUMNS = [c for c in COLUMNS if c[0] not in ("grid", "strategy", "folder")]
 
 
 @dataclass(frozen=True)

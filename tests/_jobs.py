@@ -42,3 +42,27 @@ generator = "iso-parametric"
 [path]
 strategy = "csfc"
 """
+
+#: A 20 x 20 mm gentle bump, coarse tolerance, iso-parametric grid: a run takes about a second.
+BUMP_JOB = """\
+[surface]
+kind = "expression"
+x = "20*u"
+y = "20*v"
+z = "1.5*exp(-((u - 0.5)**2 + (v - 0.4)**2)/0.1)"
+u = [0.0, 1.0]
+v = [0.0, 1.0]
+
+[cutter]
+kind = "flat"
+radius = 3.0
+
+[tolerance]
+scallop = 0.2
+
+[orientation]
+lead = 2.0
+
+[grid]
+generator = "iso-parametric"
+"""

@@ -8,33 +8,14 @@ from pathlib import Path
 
 import pytest
 
+from _jobs import BUMP_JOB
 from csfc_core.compare import cell_jobs, grid_key, matrix, run_compare
 from csfc_core.errors import InputError
 from csfc_core.job import load_job_text
 from csfc_core.registry import default_registry
 
 #: A 20 x 20 mm gentle bump, coarse tolerance, iso-parametric grid: a cell runs in about a second.
-JOB = """\
-[surface]
-kind = "expression"
-x = "20*u"
-y = "20*v"
-z = "1.5*exp(-((u - 0.5)**2 + (v - 0.4)**2)/0.1)"
-u = [0.0, 1.0]
-v = [0.0, 1.0]
-
-[cutter]
-kind = "flat"
-radius = 3.0
-
-[tolerance]
-scallop = 0.2
-
-[orientation]
-lead = 2.0
-
-[grid]
-generator = "iso-parametric"
+JOB = BUMP_JOB + """\
 
 [compare]
 grids = ["iso-parametric"]

@@ -8,33 +8,13 @@ from pathlib import Path
 
 import pytest
 
+from _jobs import BUMP_JOB
 from csfc_core import report_html
 from csfc_core.job import load_job_text
 from csfc_core.pipeline import run_job
 from csfc_core.registry import default_registry
 
-JOB = """\
-[surface]
-kind = "expression"
-x = "20*u"
-y = "20*v"
-z = "1.5*exp(-((u - 0.5)**2 + (v - 0.4)**2)/0.1)"
-u = [0.0, 1.0]
-v = [0.0, 1.0]
-
-[cutter]
-kind = "flat"
-radius = 3.0
-
-[tolerance]
-scallop = 0.2
-
-[orientation]
-lead = 2.0
-
-[grid]
-generator = "iso-parametric"
-"""
+JOB = BUMP_JOB
 
 VOID = {"meta", "img", "br", "hr", "link", "input"}
 

@@ -9,32 +9,13 @@ from pathlib import Path
 
 import pytest
 
+from _jobs import BUMP_JOB
 from csfc_core.errors import InputError, NotAvailableError
 from csfc_core.registry import default_registry
 from csfc_core.sweep import load_sweep, run_sweep
 
 #: Tiny and unverified: a point takes a fraction of a second.
-JOB = """\
-[surface]
-kind = "expression"
-x = "20*u"
-y = "20*v"
-z = "1.5*exp(-((u - 0.5)**2 + (v - 0.4)**2)/0.1)"
-u = [0.0, 1.0]
-v = [0.0, 1.0]
-
-[cutter]
-kind = "flat"
-radius = 3.0
-
-[tolerance]
-scallop = 0.2
-
-[orientation]
-lead = 2.0
-
-[grid]
-generator = "iso-parametric"
+JOB = BUMP_JOB + """\
 
 [path]
 strategy = "spiral"
