@@ -91,8 +91,8 @@ def test_global_parameter_evaluates_patch_by_patch(seed, s, t):
         g, d = merged.derivatives(start + (u - a0), v - b0), single.derivatives(u, v)
         for x, y in zip((g.S, g.Su, g.Sv, g.Suu, g.Suv, g.Svv), (d.S, d.Su, d.Sv, d.Suu, d.Suv, d.Svv)):
             scale = 1.0 + np.abs(y).max()
-            if s == 1.0 and x is not g.S:
-                continue  # at the join the merged spline takes the next patch's derivatives
+            if s > 1.0 - 1e-12 and x is not g.S:
+                continue  # at (a rounding error from) the join the merged spline takes the next patch's derivatives
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-9 * scale)
         start += a1 - a0
 
