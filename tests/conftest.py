@@ -7,12 +7,22 @@ from pathlib import Path
 
 import pytest
 
+import os
+
+from hypothesis import settings
+
 from csfc_core.cli import main
 from _jobs import BASE_JOB  # noqa: F401  (re-exported for tests)
 
 # The demo plugin package is installed into a temporary site folder by the
 # registry tests; it is not a test module (one of its modules fails on import).
 collect_ignore = ["demo_plugin"]
+
+# CI explores the same examples on every run (a red CI must be reproducible);
+# locally hypothesis keeps searching new ones.
+settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 class CliResult:
     def __init__(self, code: int, out: str, err: str):
