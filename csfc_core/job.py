@@ -378,33 +378,44 @@ class Job:
         return chord if chord is not None else self.scallop / 20.0
 
 
-def load_job(path: str | Path, registry: Registry) -> Job:
-    """Read and validate a job file; errors name ``path`` as the user wrote it."""
+def read_toml_file(path: str | Path, what: str = "job file") -> tuple[dict[str, Any], str]:
+    """Read and parse a TOML input file: (table, source); errors name ``path`` as the user wrote it."""
     source = str(path)
-    p = Path(path)
     try:
-        data = p.read_bytes()
+        data = Path(path).read_bytes()
     except FileNotFoundError:
-        raise InputError("job file not found", source=source) from None
+        raise InputError(f"{what} not found", source=source) from None
     except IsADirectoryError:
-        raise InputError("is a folder, not a job file", source=source) from None
+        raise InputError(f"is a folder, not a {what}", source=source) from None
     except OSError as exc:
-        raise InputError(f"cannot read job file: {exc.strerror}", source=source) from None
-    return load_job_text(data, source=source, base_dir=p.resolve().parent, registry=registry, name=p.stem)
+        raise InputError(f"cannot read {what}: {exc.strerror}", source=source) from None
+    return parse_toml(data, source=source, what=what), source
 
 
-def load_job_text(data: bytes | str, *, source: str, base_dir: Path, registry: Registry, name: str = "job") -> Job:
-    """Parse and validate job TOML given as text or bytes."""
+def parse_toml(data: bytes | str, *, source: str, what: str = "job file") -> dict[str, Any]:
+    """Parse TOML text, with the size limit and one-line errors of every csfc input."""
     if isinstance(data, str):
         data = data.encode("utf-8")
     if len(data) > MAX_JOB_BYTES:
-        raise InputError(f"job file is larger than {MAX_JOB_BYTES // (1024 * 1024)} MiB", source=source)
+        raise InputError(f"{what} is larger than {MAX_JOB_BYTES // (1024 * 1024)} MiB", source=source)
     try:
-        raw = tomllib.loads(data.decode("utf-8"))
+        return tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError:
         raise InputError("is not UTF-8 text", source=source) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"invalid TOML: {exc}", source=source) from None
+
+
+def load_job(path: str | Path, registry: Registry) -> Job:
+    """Read and validate a job file; errors name ``path`` as the user wrote it."""
+    raw, source = read_toml_file(path)
+    p = Path(path)
+    return validate_job(raw, source=source, base_dir=p.resolve().parent, registry=registry, name=p.stem)
+
+
+def load_job_text(data: bytes | str, *, source: str, base_dir: Path, registry: Registry, name: str = "job") -> Job:
+    """Parse and validate job TOML given as text or bytes."""
+    raw = parse_toml(data, source=source)
     return validate_job(raw, source=source, base_dir=base_dir, registry=registry, name=name)
 
 

@@ -44,7 +44,6 @@ from __future__ import annotations
 import itertools
 import tempfile
 import time
-import tomllib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,7 +51,7 @@ from typing import Any
 
 from .compare import COLUMNS, Outcome, csv_text, failed_row, row_metrics
 from .errors import InputError, NotAvailableError
-from .job import CORE_SECTIONS, MAX_JOB_BYTES, Job, load_job, load_job_text, validate_job
+from .job import CORE_SECTIONS, Job, load_job, load_job_text, read_toml_file, validate_job
 from .output import OutputSet, json_bytes
 from .registry import Registry
 from .schema import BOOLEAN, INTEGER, STRING, Option, Schema, _did_you_mean
@@ -170,21 +169,7 @@ def _base_job(name: str, sweep_path: Path, source: str, registry: Registry) -> t
 def load_sweep(path: str | Path, registry: Registry) -> Sweep:
     """Read and validate a sweep file and every job it makes (nothing runs)."""
     path = Path(path)
-    source = str(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("sweep file not found", source=source) from None
-    except OSError as exc:
-        raise InputError(f"cannot read sweep file: {exc.strerror}", source=source) from None
-    if len(data) > MAX_JOB_BYTES:
-        raise InputError(f"sweep file is larger than {MAX_JOB_BYTES // (1024 * 1024)} MiB", source=source)
-    try:
-        raw = tomllib.loads(data.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise InputError("is not UTF-8 text", source=source) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"invalid TOML: {exc}", source=source) from None
+    raw, source = read_toml_file(path, "sweep file")
     for key in raw:
         if key != "sweep":
             raise InputError(f"unknown section{_did_you_mean(key, ['sweep'])} (a sweep file has one [sweep] table)", source=source, field=key)
