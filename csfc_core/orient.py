@@ -145,11 +145,7 @@ class Orienter:
         return (-d).reshape(len(tips), -1).max(axis=1)
 
     def _distance_above(self, P: FloatArray, uv: FloatArray) -> FloatArray:
-        """Signed distance of points above the surface, by Gauss-Newton foot points from ``uv``.
-
-        Points whose foot point falls off the sampled parameter box (tool
-        overhanging the part's edge) count as clear.
-        """
+        """Signed distance of points above the surface, by Gauss-Newton foot points from ``uv``."""
         (u0, v0), (u1, v1) = self._box
         uv = uv.copy()
         for _ in range(3):
@@ -160,12 +156,12 @@ class Orienter:
             det = E * G - F * F
             uv[:, 0] += (G * a - F * b) / det
             uv[:, 1] += (E * b - F * a) / det
-        off_edge = (uv[:, 0] < u0) | (uv[:, 0] > u1) | (uv[:, 1] < v0) | (uv[:, 1] > v1)
+        # Beyond the part's edge the surface is continued by its tangent plane at the edge: a tool
+        # that dips below that plane next to the edge would cut the edge itself.
         uv[:, 0] = np.clip(uv[:, 0], u0, u1)
         uv[:, 1] = np.clip(uv[:, 1], v0, v1)
         dv = self.surface.derivatives(uv[:, 0], uv[:, 1], order=1)
-        d = np.einsum("ij,ij->i", P - dv.S, _unit(np.cross(dv.Su, dv.Sv)))
-        return np.where(off_edge, np.inf, d)
+        return np.einsum("ij,ij->i", P - dv.S, _unit(np.cross(dv.Su, dv.Sv)))
 
     @staticmethod
     def _bottom_points(cutter: Cutter) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
