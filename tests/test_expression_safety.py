@@ -14,7 +14,7 @@ from csfc_core.errors import InputError
 from csfc_core.interfaces import LoadContext
 from csfc_core.region import Region
 from csfc_core.surface_check import check_surface
-from csfc_surfaces.expression import MAX_LENGTH, ExpressionSurface, ExpressionSurfaceLoader
+from csfc_surfaces.expression import MAX_LENGTH, ExpressionSurfaceLoader
 
 CONTEXT = LoadContext(source="job.toml", base_dir=Path("."))
 
@@ -115,7 +115,7 @@ def test_the_error_names_the_coordinate(key):
 def test_nothing_runs(tmp_path):
     marker = tmp_path / "pwned"
     for formula in [f"__import__('os').system('touch {marker}')", f"open('{marker}', 'w')",
-                    f"().__class__.__base__.__subclasses__()", f"[c for c in ().__class__.__mro__]"]:
+                    "().__class__.__base__.__subclasses__()", "[c for c in ().__class__.__mro__]"]:
         rejected(formula)
     assert not marker.exists()
 
