@@ -294,6 +294,7 @@ class RotaryKinematics(Kinematics):
             cost = np.abs(first - centre).mean(axis=1) + np.where(first.mean(axis=1) < 0, 1e-9, 0.0)
         order = [int(np.argmin(cost)), int(np.argmax(cost))] if cost[0] != cost[1] else [0, 1]
         branch = np.empty(n, dtype=np.intp)
+        chosen = order[0]
         for r, (s, e) in enumerate(zip(starts.tolist(), ends.tolist())):
             if r > 0:
                 order = [1 - chosen, chosen]  # continuity across a change, else stay
