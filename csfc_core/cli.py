@@ -190,12 +190,11 @@ def compare(
     processes: Optional[int] = typer.Option(None, "--processes", min=1, help="Parallel processes."),
 ) -> None:
     """Run a matrix of grid generators x path strategies, every cell verified; tabulate (Table 1)."""
-    from .pipeline import _optional_core
+    from . import compare as compare_mod
 
     def names(text: Optional[str]) -> Optional[list[str]]:
         return [n.strip() for n in text.split(",") if n.strip()] or None if text else None
 
-    compare_mod = _optional_core("compare", "csfc compare")
     with _job_file(job) as path:
         loaded = _load(path)
         rows = compare_mod.run_compare(

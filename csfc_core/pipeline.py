@@ -8,14 +8,13 @@ strategy run is decided by the job and the registry.
 
 from __future__ import annotations
 
-import importlib
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .errors import InputError, NotAvailableError
+from .errors import InputError
 from .geometry import Surface
 from .interfaces import (
     CutterModel,
@@ -38,16 +37,6 @@ from .registry import Registry
 STAGES = ("grid", "path", "orient", "post")
 
 
-def _optional_core(module: str, what: str) -> Any:
-    """Import a core module that a later release provides, or say clearly that it is missing."""
-    try:
-        return importlib.import_module(f"csfc_core.{module}")
-    except ModuleNotFoundError as exc:
-        if exc.name != f"csfc_core.{module}":
-            raise
-        raise NotAvailableError(f"{what} is not available in this version of csfc") from None
-
-
 # ------------------------------------------------------------------ builders
 def build_surface(job: Job, registry: Registry) -> Surface:
     loader = registry.load("surface", job.plugin_name("surface"))()
@@ -59,8 +48,9 @@ def build_region(job: Job, surface: Surface) -> Region:
     """The region of the job: inline loops, a DXF file, the CAD face's trims, or the domain."""
     section = job["region"]
     if section["dxf"] is not None:
-        region_dxf = _optional_core("region_dxf", "reading regions from DXF")
-        return region_dxf.load_dxf_region(section["dxf"], domain=surface.domain, source=job.source)
+        from .region_dxf import load_dxf_region
+
+        return load_dxf_region(section["dxf"], domain=surface.domain, source=job.source)
     if section["outer"] is not None or section["holes"]:
         (u0, u1), (v0, v1) = surface.domain
         outer = section["outer"] or [[u0, v0], [u1, v0], [u1, v1], [u0, v1]]
@@ -72,8 +62,9 @@ def build_region(job: Job, surface: Surface) -> Region:
 
 def check_surface(job: Job, surface: Surface, region: Region) -> None:
     """Reject surfaces with vanishing normals or non-finite values in the region."""
-    surface_check = _optional_core("surface_check", "the surface check")
-    surface_check.check_surface(surface, region, source=job.source)
+    from .surface_check import check_surface as check
+
+    check(surface, region, source=job.source)
 
 
 def build_cutter(job: Job, registry: Registry) -> CutterModel:
@@ -83,9 +74,10 @@ def build_cutter(job: Job, registry: Registry) -> CutterModel:
 
 
 def build_strip(job: Job, surface: Surface, cutter: CutterModel) -> Any:
-    strip = _optional_core("strip", "the machining-strip model")
+    from .strip import StripModel
+
     o = job["orientation"]
-    return strip.StripModel(
+    return StripModel(
         surface,
         cutter,
         job.scallop,
