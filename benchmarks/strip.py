@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from typing import Callable
 
 import numpy as np
 
@@ -26,6 +25,7 @@ from csfc_core.strip import StripModel
 from csfc_cutters.ball import BallCutter
 from csfc_cutters.bull import BullCutter
 from csfc_cutters.flat import FlatCutter
+from _timing import best_time  # benchmarks/_timing.py, beside this script
 
 #: algorithms.md §7 (strip measured as |Y| in the tangent plane, 5-degree sampling).
 REFERENCE_BOUND = {0.0: 1847.0, 1.0: 1847.0, 2.0: 1848.0, 5.0: 2194.0}
@@ -53,15 +53,6 @@ def example1(kind: str) -> Surface:
 
         return ExpressionSurface("100*u - 50", "100*v - 50", "10*exp(-40*(2*u - 0.5 - v)**2) - 15")
     return Example1Analytic()
-
-
-def best_time(run: Callable[[], object], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:

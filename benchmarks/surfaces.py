@@ -21,6 +21,7 @@ import numpy as np
 from csfc_core.geometry import Surface
 from csfc_surfaces.bspline import BSplineSurface
 from csfc_surfaces.expression import ExpressionSurface
+from _timing import best_time  # benchmarks/_timing.py, beside this script
 
 
 def example1_expression() -> Surface:
@@ -86,15 +87,6 @@ def geomdl_comparison(points: int, repeat: int) -> dict[str, object]:
         out[kind] = {"derivatives_order2_per_second": round(points / seconds),
                      "max_relative_difference": largest}
     return out
-
-
-def best_time(run: Callable[[], object], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def bench(surface: Surface, points: int, repeat: int) -> dict[str, float]:

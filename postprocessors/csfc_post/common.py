@@ -172,6 +172,18 @@ def cutter_summary(request: PostRequest) -> str:
     return f"{c.kind} cutter D{c.diameter:.4f} R{c.corner_radius:.4f} L{c.length:.4f}"
 
 
+def tool_and_spindle(request: PostRequest) -> tuple[int, str]:
+    """The tool number and the spindle speed as the programs write them."""
+    tool = int(post_value(request, "tool_number", 1))
+    return tool, trim_number(float(post_value(request, "spindle", 12000.0)))
+
+
+def machine_summary(poses: Poses, mode: str) -> str:
+    """``machine NAME, chain CHAIN: MODE`` for a program's header comment."""
+    machine = poses.kinematics.machine
+    return f"machine {comment_text(machine.name)}, chain {comment_text(machine.chain)}: {mode}"
+
+
 def quantized(values: FloatArray, decimals: int) -> NDArray[np.int64]:
     """The integers ``values * 10**decimals`` are rounded to: equal exactly when the texts are."""
     return np.rint(np.asarray(values, dtype=float) * 10.0**decimals).astype(np.int64)

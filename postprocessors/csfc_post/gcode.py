@@ -40,10 +40,11 @@ from .common import (
     cutter_summary,
     join_blocks,
     lines_bytes,
+    machine_summary,
     poses_of,
     post_value,
     quantized,
-    trim_number,
+    tool_and_spindle,
     word_column,
     words,
 )
@@ -91,15 +92,12 @@ class GcodePost(Postprocessor):
         tcp = poses.tcp
         table = block_table(poses, request, tcp=tcp)
         motions = motion_blocks(table, poses.letters, angle_decimals=self.angle_decimals, inverse_time=not tcp)
-        tool = int(post_value(request, "tool_number", 1))
-        spindle = trim_number(float(post_value(request, "spindle", 12000.0)))
+        tool, spindle = tool_and_spindle(request)
         safe = f"{table.safe_z:.{LENGTH_DECIMALS}f}"
-        kin = poses.kinematics
-        assert kin is not None
         mode = "part coordinates, TCP" if tcp else "joint coordinates, G93 inverse time"
         head = [
             *self.opening(request),
-            f"(machine {comment_text(kin.machine.name)}, chain {comment_text(kin.machine.chain)}: {mode})",
+            f"({machine_summary(poses, mode)})",
             f"({comment_text(cutter_summary(request))}, tool {tool})",
             "G17 G21 G40 G49 G80 G90 G94",
             f"T{tool} M6",

@@ -25,9 +25,10 @@ from .common import (
     format_column,
     join_blocks,
     lines_bytes,
+    machine_summary,
     poses_of,
     post_value,
-    trim_number,
+    tool_and_spindle,
 )
 
 FEED_DECIMALS = 3
@@ -52,15 +53,12 @@ class HeidenhainPost(Postprocessor):
         moves = [f"L {b}" for b in join_blocks([*xyz.columns(), *rot.columns(), f_words])]
 
         number = int(post_value(request, "program_number", 1000))
-        tool = int(post_value(request, "tool_number", 1))
-        spindle = trim_number(float(post_value(request, "spindle", 12000.0)))
+        tool, spindle = tool_and_spindle(request)
         safe = f"Z{table.safe_z:+.{LENGTH_DECIMALS}f}"
-        kin = poses.kinematics
-        assert kin is not None
         mode = "part coordinates, M128 TCPM" if tcp else "joint coordinates"
         blocks = [
             f"; csfc {comment_text(request.job_name)}",
-            f"; machine {comment_text(kin.machine.name)}, chain {comment_text(kin.machine.chain)}: {mode}",
+            f"; {machine_summary(poses, mode)}",
             f"; {comment_text(cutter_summary(request))}",
             f"TOOL CALL {tool} Z S{spindle}",
             f"L {safe} R0 FMAX M3",

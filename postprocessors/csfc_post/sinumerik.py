@@ -28,7 +28,7 @@ from .common import (
     poses_of,
     post_value,
     quantized,
-    trim_number,
+    tool_and_spindle,
     word_column,
     words,
 )
@@ -58,8 +58,7 @@ class SinumerikPost(Postprocessor):
         moves = join_blocks([g_words, *xyz.columns(), *ori.columns(), word_column(f_values, FEED_DECIMALS, "F", f_mask)])
 
         number = int(post_value(request, "program_number", 1000))
-        tool = int(post_value(request, "tool_number", 1))
-        spindle = trim_number(float(post_value(request, "spindle", 12000.0)))
+        tool, spindle = tool_and_spindle(request)
         safe = f"Z{table.safe_z:.{LENGTH_DECIMALS}f}"
         machine = poses.kinematics.machine.name if poses.kinematics is not None else "any"
         lines = [
