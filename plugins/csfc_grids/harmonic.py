@@ -32,7 +32,7 @@ Where the defaults depart from the literal paper, and why (measured with
   direction of ``p`` can move nodes; the aligned control keeps the paper's
   ``f_u``, ``f_v`` updates but points ``p`` along the direction where the
   strip is narrowest (from the strip model,
-  :func:`~.common.narrow_direction`), with magnitude ``max(f_u, f_v)``
+  :func:`~._common.narrow_direction`), with magnitude ``max(f_u, f_v)``
   times the strip anisotropy ``1 - T_narrow / T_wide`` (0 where the
   constraint is isotropic and no anisotropy can help). With the volume term
   below both controls converge: 1271 (aligned) and 1330 (paper) nodes on
@@ -44,7 +44,7 @@ Where the defaults depart from the literal paper, and why (measured with
   1271 instead of 1722 nodes, ``blade`` 2365 instead of 3850; set 0 for the
   paper's functional alone).
 * ``boundary = "equidistribute"``: boundary nodes are placed along each side
-  by the strip width and held fixed (see :mod:`.common`).
+  by the strip width and held fixed (see :mod:`._common`).
 
 Measured node counts (``benchmarks/grids.py``): Example 1 iso-parametric
 2376, winslow 1333, harmonic 1271. On the irregular ``pocket`` and
@@ -62,7 +62,7 @@ from csfc_core.interfaces import GridGenerator, GridRequest
 from csfc_core.model import Grid
 from csfc_core.schema import BOOLEAN, NUMBER, STRING, Option, Schema
 
-from .common import AdaptiveLoop, Domain, narrow_direction, direction_options, minimiser_options, refinement_options, region_options, validated
+from ._common import AdaptiveLoop, Domain, narrow_direction, direction_options, minimiser_options, refinement_options, region_options, validated
 from .control import node_excess, update_control
 from .functional import Metric, corner_jacobians
 from .minimise import Problem, minimise

@@ -33,7 +33,7 @@ from csfc_core.model import Grid
 from csfc_core.schema import Schema
 
 from .boundary import block_expand
-from .common import FAMILY_OF_DIRECTION, along_track_nodes, coarsest, direction_options, line_lengths, region_options, validated, widest_strip
+from ._common import FAMILY_OF_DIRECTION, along_track_nodes, coarsest, direction_options, line_lengths, region_options, validated, widest_strip
 from .control import grid_pairs
 from .report import grid_report, summary_line
 

@@ -25,7 +25,7 @@ from csfc_core.interfaces import GridGenerator, GridRequest
 from csfc_core.model import Grid
 from csfc_core.schema import NUMBER, STRING, Option, Schema
 
-from .common import AdaptiveLoop, Domain, direction_options, minimiser_options, narrow_direction, refinement_options, region_options, validated
+from ._common import AdaptiveLoop, Domain, direction_options, minimiser_options, narrow_direction, refinement_options, region_options, validated
 from .functional import corner_jacobians
 from .minimise import Problem, minimise
 

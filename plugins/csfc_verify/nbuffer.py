@@ -21,7 +21,7 @@ Finding the pairs (kd-tree)
     (sample, pose) pair exactly once.
 
 Continuous motion
-    Sub-poses (:mod:`.sweep`) sample the motion. Where the entry parameter of
+    Sub-poses (:mod:`.motion`) sample the motion. Where the entry parameter of
     a sample is a local minimum over consecutive sub-poses of one run, the
     minimum of the continuous motion lies on one of the two moves beside it;
     it is found by golden-section search there. (For a translation the entry
@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from .sweep import SubPoses
+from .motion import SubPoses
 from .tool_solid import ToolSolid
 
 FloatArray = NDArray[np.float64]
@@ -118,7 +118,7 @@ class _LinesOnMoves:
     """Sample lines against the poses along moves ``seg -> seg + 1``, with the
     four dot products of :meth:`ToolSolid.interval` as functions of the move
     parameter ``tau`` (tip linear, axis the normalised lerp of
-    :func:`.sweep.interpolate`): every evaluation is a few multiplications,
+    :func:`.motion.interpolate`): every evaluation is a few multiplications,
     with no gathering of rows."""
 
     def __init__(self, p: FloatArray, n: FloatArray, poses: SubPoses, seg: IntArray):

@@ -5,7 +5,7 @@ Steps (see :mod:`.nbuffer` for the method and its accuracy):
 1. sample the region at ``spacing`` mm (:mod:`.sampling`), each sample with
    its unit normal (the tool side) and area element;
 2. sub-sample the motion: cutting moves (FEED, PLUNGE, RETRACT) every
-   ``pose_step`` mm, rapids every ``spacing`` mm (:mod:`.sweep`);
+   ``pose_step`` mm, rapids every ``spacing`` mm (:mod:`.motion`);
 3. remaining material ``s*`` at every sample from the cutting sub-poses, with
    the minimum between sub-poses refined on the continuous motion;
 4. rapids: a rapid move whose tool reaches more than ``gouge_tolerance``
@@ -52,7 +52,7 @@ from .nbuffer import MaterialModel, Window
 from .peaks import climb, local_extremes
 from .sampling import SampleGrid, sample_grid
 from .scallop_map import scallop_png
-from .sweep import sub_poses
+from .motion import sub_poses
 from .tool_solid import ToolSolid
 
 FloatArray = NDArray[np.float64]

@@ -2,5 +2,5 @@
 
 ``linuxcnc`` and ``fanuc`` (:mod:`csfc_post.gcode`), ``heidenhain``,
 ``sinumerik``, ``apt-cl`` (with :func:`csfc_post.apt.read_cldata`), ``dxf``
-and ``csv``; shared feed and number formatting in :mod:`csfc_post.common`.
+and ``csv``; shared feed and number formatting in :mod:`csfc_post._common`.
 """

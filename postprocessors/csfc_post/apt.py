@@ -33,7 +33,7 @@ from csfc_core.errors import InputError
 from csfc_core.interfaces import Postprocessor, PostRequest
 from csfc_core.model import MoveKind, Toolpath
 
-from .common import (
+from ._common import (
     LENGTH_DECIMALS,
     VECTOR_DECIMALS,
     comment_text,

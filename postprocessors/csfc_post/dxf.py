@@ -19,7 +19,7 @@ import numpy as np
 from csfc_core.interfaces import Postprocessor, PostRequest
 from csfc_core.model import MoveKind
 
-from .common import LENGTH_DECIMALS, poses_of, rounded
+from ._common import LENGTH_DECIMALS, poses_of, rounded
 
 LAYERS = {"FEED": 3, "RAPID": 1}  # layer -> ACI colour (green, red)
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from csfc_core.interfaces import Postprocessor, PostRequest
 
-from .common import (
+from ._common import (
     LENGTH_DECIMALS,
     BlockTable,
     CoordinateWords,

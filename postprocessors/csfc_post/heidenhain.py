@@ -6,7 +6,7 @@ F..`` (``FMAX`` for rapids, written on every block because FMAX acts on its
 block only). On a TCP machine ``M128`` keeps the tool tip on the programmed
 part coordinates while the rotary axes turn (cancelled by ``M129``); without
 TCP the blocks carry joint coordinates and F is scaled per block so the tip
-moves at the programmed feed (see :mod:`csfc_post.common`).
+moves at the programmed feed (see :mod:`csfc_post._common`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 
 from csfc_core.interfaces import Postprocessor, PostRequest
 
-from .common import (
+from ._common import (
     ANGLE_DECIMALS,
     LENGTH_DECIMALS,
     CoordinateWords,

@@ -15,7 +15,7 @@ import numpy as np
 
 from csfc_core.interfaces import Postprocessor, PostRequest
 
-from .common import (
+from ._common import (
     LENGTH_DECIMALS,
     VECTOR_DECIMALS,
     CoordinateWords,

@@ -13,7 +13,7 @@ import numpy as np
 from csfc_core.interfaces import Postprocessor, PostRequest
 from csfc_core.model import MoveKind
 
-from .common import ANGLE_DECIMALS, LENGTH_DECIMALS, VECTOR_DECIMALS, feeds_of, format_column, lines_bytes, poses_of
+from ._common import ANGLE_DECIMALS, LENGTH_DECIMALS, VECTOR_DECIMALS, feeds_of, format_column, lines_bytes, poses_of
 
 
 class CsvPost(Postprocessor):

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from csfc_core.model import MoveKind
 from csfc_verify.nbuffer import _LinesOnMoves
-from csfc_verify.sweep import interpolate, slerp, sub_poses
+from csfc_verify.motion import interpolate, slerp, sub_poses
 from csfc_verify.tool_solid import _dot
 
 CUT = {MoveKind.FEED, MoveKind.PLUNGE, MoveKind.RETRACT}
