@@ -62,6 +62,7 @@ nav:
       - A tolerance sweep on Dask: tutorials/dask-sweep.md
   - Writing plugins: plugins.md
   - Reference:
+      - Pipeline stages: pipeline.md
       - Job file: job-file.md
       - Command line: cli.md
       - Built-in plugins: plugin-reference.md

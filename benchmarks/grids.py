@@ -33,10 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from csfc_core import pipeline
-from csfc_core.interfaces import GridRequest
-from csfc_core.job import load_job_text
-from csfc_core.registry import Registry
+from csfc_core.drivers import steps as pipeline
+from csfc_core.contracts.interfaces import GridRequest
+from csfc_core.contracts.job import load_job_text
+from csfc_core.contracts.registry import Registry
 from csfc_grids.boundary import Layout, coons, split_loop
 from csfc_grids.functional import GridFunctional, Metric
 from csfc_grids.minimise import Problem, minimise, minimise_nested

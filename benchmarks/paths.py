@@ -11,7 +11,7 @@ Run ``python benchmarks/paths.py [--repeat R] [--quick]``; prints JSON with
 * ``example1``: every strategy on an iso-parametric 60 x 60 cell grid of
   Example 1 (flat end r = 3 mm, scallop 0.1 mm, lead 1 deg, chord tolerance
   0.01 mm): cutting length, turns (> 30 deg) per metre, retracts, points.
-  It uses ``csfc_core.strip.StripModel`` when available, else a fake strip
+  It uses ``csfc_core.stages.strip.ScallopStrip`` when available, else a fake strip
   of constant width (the JSON says which).
 """
 
@@ -26,11 +26,11 @@ from typing import Any, Callable
 import numpy as np
 from scipy.sparse.csgraph import minimum_spanning_tree
 
-from csfc_core.geometry import Derivatives, Surface
-from csfc_core.interfaces import PathRequest
-from csfc_core.model import Cutter, Grid
-from csfc_core.region import Region
-from csfc_core.registry import default_registry
+from csfc_core.contracts.geometry import Derivatives, Surface
+from csfc_core.contracts.interfaces import PathRequest
+from csfc_core.contracts.model import Cutter, Grid
+from csfc_core.contracts.region import Region
+from csfc_core.contracts.registry import default_registry
 from csfc_paths.cover_merge import build_cover, cover_and_merge, dual_matrix, tree_key
 from csfc_paths.hilbert import hilbert_items, hilbert_square
 
@@ -57,7 +57,7 @@ class Example1(Surface):
 
 
 class ConstantStrip:
-    """Fallback with the StripModel signatures: a constant strip width, feed along x."""
+    """Fallback with the StripModel protocol's signatures: a constant strip width, feed along x."""
 
     kind = "fake: constant width"
 
@@ -80,12 +80,12 @@ class ConstantStrip:
 
 def make_strip(surface: Surface) -> tuple[Any, str]:
     try:
-        from csfc_core.strip import StripModel
+        from csfc_core.stages.strip import ScallopStrip
         from csfc_cutters.flat import FlatCutter
     except ImportError:
-        return ConstantStrip(surface, 4.0), "fake constant width 4 mm (csfc_core.strip not available)"
-    strip = StripModel(surface, FlatCutter(Cutter("flat", 3.0)), 0.1, lead_deg=1.0)
-    return strip, f"csfc_core.strip.StripModel: {strip!r}"
+        return ConstantStrip(surface, 4.0), "fake constant width 4 mm (csfc_core.stages.strip not available)"
+    strip = ScallopStrip(surface, FlatCutter(Cutter("flat", 3.0)), 0.1, lead_deg=1.0)
+    return strip, f"csfc_core.stages.strip.ScallopStrip: {strip!r}"
 
 
 def best_of(run: Callable[[], Any], repeat: int) -> tuple[float, Any]:

@@ -25,9 +25,9 @@ import time
 
 import numpy as np
 
-from csfc_core.interfaces import PostRequest
-from csfc_core.model import Cutter, MoveKind, Toolpath
-from csfc_core.kinematic import kinematic_error
+from csfc_core.contracts.interfaces import PostRequest
+from csfc_core.contracts.model import Cutter, MoveKind, Toolpath
+from csfc_core.stages.kinematic_error import kinematic_error
 from csfc_machines.plugin import BUILTIN_MACHINES, builtin_kinematics
 from csfc_post.gcode import LinuxcncPost
 
@@ -131,11 +131,11 @@ def example1_pipeline(machines: list[str]) -> dict:
     """Example 1 (``unimodal``, harmonic grid + CSFC): poses per second of the orientation stage
     (lead, smooth turns, global gouge check), and for each machine the points the kinematic-error
     refinement really inserts per metre of cutting path, and its inverse kinematics + LinuxCNC rate."""
-    from csfc_core.job import load_job_text
-    from csfc_core.kinematic import limit_kinematic_error
-    from csfc_core.orient import Orienter, OrientOptions, orient_path
-    from csfc_core.pipeline import make_grid, make_path, prepare
-    from csfc_core.registry import default_registry
+    from csfc_core.contracts.job import load_job_text
+    from csfc_core.stages.kinematic_error import limit_kinematic_error
+    from csfc_core.stages.orientation import Orienter, OrientOptions, orient_path
+    from csfc_core.drivers.steps import make_grid, make_path, prepare
+    from csfc_core.contracts.registry import default_registry
     from pathlib import Path
 
     registry = default_registry()

@@ -16,12 +16,12 @@ import time
 
 import numpy as np
 
-from csfc_core import strip as strip_module
-from csfc_core.bound import lower_bound
-from csfc_core.geometry import Derivatives, Surface
-from csfc_core.model import Cutter
-from csfc_core.region import Region
-from csfc_core.strip import StripModel
+from csfc_core.stages import strip as strip_module
+from csfc_core.stages.bound import lower_bound
+from csfc_core.contracts.geometry import Derivatives, Surface
+from csfc_core.contracts.model import Cutter
+from csfc_core.contracts.region import Region
+from csfc_core.stages.strip import ScallopStrip
 from csfc_cutters.ball import BallCutter
 from csfc_cutters.bull import BullCutter
 from csfc_cutters.flat import FlatCutter
@@ -68,7 +68,7 @@ def main() -> None:
     u, v = rng.random(args.pairs), rng.random(args.pairs)
     angle = rng.uniform(0.0, 2.0 * np.pi, args.pairs)
     du, dv = np.cos(angle), np.sin(angle)
-    model = StripModel(surface, flat, 0.1, lead_deg=1.0)
+    model = ScallopStrip(surface, flat, 0.1, lead_deg=1.0)
     seconds = best_time(lambda: model.width_uv(u, v, du, dv), args.repeat)
     out: dict = {
         "surface": f"Example 1 ({args.surface})",
@@ -93,7 +93,7 @@ def main() -> None:
     bounds = []
     for lead_deg in (0.0, 1.0, 2.0, 5.0):
         start = time.perf_counter()
-        result = lower_bound(StripModel(surface, flat, 0.1, lead_deg=lead_deg), region)
+        result = lower_bound(ScallopStrip(surface, flat, 0.1, lead_deg=lead_deg), region)
         result["seconds"] = round(time.perf_counter() - start, 2)
         result["lead_deg"] = lead_deg
         result["reference_mm"] = REFERENCE_BOUND[lead_deg]

@@ -2,7 +2,7 @@
 
 Run ``python benchmarks/surfaces.py [--points N] [--repeat R]``; prints JSON
 keyed by surface kind. To add a kind, add a factory to ``SURFACES`` returning a
-:class:`csfc_core.geometry.Surface`.
+:class:`csfc_core.contracts.geometry.Surface`.
 
 The ``geomdl`` entry evaluates the same B-spline and NURBS surfaces with
 geomdl (pure Python, one point at a time, if installed) on ``--geomdl-points``
@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-from csfc_core.geometry import Surface
+from csfc_core.contracts.geometry import Surface
 from csfc_surfaces.bspline import BSplineSurface
 from csfc_surfaces.expression import ExpressionSurface
 from _timing import best_time  # benchmarks/_timing.py, beside this script

@@ -29,9 +29,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from csfc_core.compare import PAPER_TABLE1, run_compare
-from csfc_core.job import load_job_text
-from csfc_core.registry import default_registry
+from csfc_core.drivers.compare import PAPER_TABLE1, run_compare
+from csfc_core.contracts.job import load_job_text
+from csfc_core.contracts.registry import default_registry
 
 GRIDS = ["iso-parametric", "harmonic"]
 STRATEGIES = ["zigzag", "csfc"]

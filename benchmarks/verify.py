@@ -20,10 +20,10 @@ import time
 
 import numpy as np
 
-from csfc_core.geometry import Derivatives, Surface
-from csfc_core.interfaces import VerifyRequest
-from csfc_core.model import Cutter, MoveKind, Toolpath
-from csfc_core.region import Region
+from csfc_core.contracts.geometry import Derivatives, Surface
+from csfc_core.contracts.interfaces import VerifyRequest
+from csfc_core.contracts.model import Cutter, MoveKind, Toolpath
+from csfc_core.contracts.region import Region
 from csfc_verify.verifier import NBufferVerifier
 
 

@@ -7,7 +7,7 @@ verifier is a plugin registered through the ``csfc.plugins`` entry points.
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .hookspecs import hookimpl
+from csfc_core.contracts.hookspecs import hookimpl
 
 try:
     __version__ = version("csfc")

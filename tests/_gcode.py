@@ -145,7 +145,7 @@ SAMPLE_POST = {
 
 def toolpath_from(tips, axes, kinds):
     """A Toolpath with CL data only (CC data NaN): what the posts read."""
-    from csfc_core.model import Toolpath
+    from csfc_core.contracts.model import Toolpath
 
     tips = np.asarray(tips, dtype=float)
     n = len(tips)
@@ -160,8 +160,8 @@ def sample_toolpath():
 
 
 def sample_request(kinematics, toolpath=None, **post):
-    from csfc_core.interfaces import PostRequest
-    from csfc_core.model import Cutter
+    from csfc_core.contracts.interfaces import PostRequest
+    from csfc_core.contracts.model import Cutter
 
     return PostRequest(
         toolpath=toolpath if toolpath is not None else sample_toolpath(),

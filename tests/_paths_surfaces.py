@@ -6,10 +6,10 @@ from typing import Callable
 
 import numpy as np
 
-from csfc_core.geometry import Derivatives, Surface
-from csfc_core.interfaces import PathRequest
-from csfc_core.model import Grid
-from csfc_core.region import Region
+from csfc_core.contracts.geometry import Derivatives, Surface
+from csfc_core.contracts.interfaces import PathRequest
+from csfc_core.contracts.model import Grid
+from csfc_core.contracts.region import Region
 
 
 def _stack(*c):
@@ -55,7 +55,7 @@ class Wave(Surface):
 
 
 class FakeStrip:
-    """Same method signatures as ``csfc_core.strip.StripModel``; widths from a formula.
+    """Same method signatures as ``csfc_core.contracts.interfaces.StripModel``; widths from a formula.
 
     ``width(u, v)`` gives the strip width (mm) for every feed; the best feed
     direction is the constant 3-D vector ``direction`` projected on the

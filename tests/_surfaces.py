@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from csfc_core.geometry import Derivatives, Surface
+from csfc_core.contracts.geometry import Derivatives, Surface
 
 
 def _b(u, v):

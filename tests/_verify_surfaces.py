@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from csfc_core.geometry import Derivatives, Surface
-from csfc_core.model import MoveKind, Toolpath
-from csfc_core.region import Region
+from csfc_core.contracts.geometry import Derivatives, Surface
+from csfc_core.contracts.model import MoveKind, Toolpath
+from csfc_core.contracts.region import Region
 
 
 def _stack(*parts):

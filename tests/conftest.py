@@ -11,7 +11,7 @@ import os
 
 from hypothesis import settings
 
-from csfc_core.cli import main
+from csfc_core.drivers.cli import main
 from _jobs import BASE_JOB  # noqa: F401  (re-exported for tests)
 
 # The demo plugin package is installed into a temporary site folder by the

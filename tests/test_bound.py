@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from csfc_core.bound import lower_bound
-from csfc_core.errors import InputError
-from csfc_core.model import Cutter
-from csfc_core.region import Region
-from csfc_core.strip import StripModel
+from csfc_core.stages.bound import lower_bound
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.model import Cutter
+from csfc_core.contracts.region import Region
+from csfc_core.stages.strip import ScallopStrip
 from csfc_cutters.flat import FlatCutter
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -41,7 +41,7 @@ REGIONS = {
 def test_plane_with_constant_width_is_area_over_width(name):
     region = REGIONS[name]
     plane = Plane()
-    strip = StripModel(plane, FLAT, H, lead_deg=5.0)
+    strip = ScallopStrip(plane, FLAT, H, lead_deg=5.0)
     w = 2 * 3.0 * math.sqrt(1 - (1 - H / (3.0 * math.sin(math.radians(5.0)))) ** 2)
     result = lower_bound(strip, region, initial_cells=4)
     area = region.area * plane.area_element  # polygon area, exactly (clipping is exact)
@@ -93,8 +93,8 @@ def example1_bounds():
     region = Region.whole_domain(surface.domain)
     out = {}
     for lead in (1.0, 5.0):
-        out[lead] = lower_bound(StripModel(surface, FLAT, H, lead_deg=lead), region)
-    strip = StripModel(surface, FLAT, H, lead_deg=1.0)
+        out[lead] = lower_bound(ScallopStrip(surface, FLAT, H, lead_deg=lead), region)
+    strip = ScallopStrip(surface, FLAT, H, lead_deg=1.0)
     out["finer"] = lower_bound(strip, region, rel_tol=1e-3, initial_cells=20)
     return out
 
@@ -114,7 +114,7 @@ def test_example1_bound_is_stable_and_near_the_estimate(example1_bounds):
 
 
 def test_bound_reports_an_unavoidable_gouge():
-    tight = StripModel(Cylinder(2.0, concave=True, length=10.0, half_angle=0.5), FLAT, H, source="job.toml")
+    tight = ScallopStrip(Cylinder(2.0, concave=True, length=10.0, half_angle=0.5), FLAT, H, source="job.toml")
     region = Region.whole_domain(tight.surface.domain)
     with pytest.raises(InputError, match="cutter.radius: the cutter gouges at"):
         lower_bound(tight, region)

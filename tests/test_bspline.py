@@ -14,11 +14,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import LoadContext
-from csfc_core.job import load_job_text
-from csfc_core.pipeline import build_region, build_surface
-from csfc_core.registry import default_registry
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import LoadContext
+from csfc_core.contracts.job import load_job_text
+from csfc_core.drivers.steps import build_region, build_surface
+from csfc_core.contracts.registry import default_registry
 from csfc_surfaces.bspline import BSplineSurface, BSplineSurfaceLoader
 
 CORNERS = np.array([[[0.0, 0.0, 0.0], [0.0, 10.0, 2.0]], [[12.0, 1.0, -1.0], [11.0, 9.0, 5.0]]])
@@ -323,7 +323,7 @@ def test_errors_inside_a_file_name_the_file(tmp_path):
 
 
 def test_listing_plugins_does_not_import_opencascade():
-    code = ("import sys; from csfc_core.registry import default_registry; r = default_registry(); "
+    code = ("import sys; from csfc_core.contracts.registry import default_registry; r = default_registry(); "
             "names = r.names('surface'); print(sorted(names), 'OCP' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert all(f"'{kind}'" in out for kind in ("bspline", "expression", "step", "iges"))

@@ -49,8 +49,8 @@ def test_example_list_and_print(cli):
 
 
 def test_examples_are_valid_jobs(tmp_path):
-    from csfc_core.job import load_job_text
-    from csfc_core.registry import default_registry
+    from csfc_core.contracts.job import load_job_text
+    from csfc_core.contracts.registry import default_registry
 
     registry = default_registry()
     for name in registry.names("example"):

@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 
 from _jobs import BUMP_JOB
-from csfc_core.compare import cell_jobs, grid_key, matrix, run_compare
-from csfc_core.errors import InputError
-from csfc_core.job import load_job_text
-from csfc_core.registry import default_registry
+from csfc_core.drivers.compare import cell_jobs, grid_key, matrix, run_compare
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.job import load_job_text
+from csfc_core.contracts.registry import default_registry
 
 #: A 20 x 20 mm gentle bump, coarse tolerance, iso-parametric grid: a cell runs in about a second.
 JOB = BUMP_JOB + """\
@@ -106,7 +106,7 @@ def test_same_job_gives_identical_files_serial_or_parallel(compared, tmp_path):
 
 
 def test_a_failing_cell_is_reported_in_its_row(tmp_path, monkeypatch):
-    from csfc_core.errors import InputError as Bad
+    from csfc_core.contracts.errors import InputError as Bad
     from csfc_paths.spiral import SpiralStrategy
     from csfc_paths.zigzag import ZigzagStrategy
 

@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import LoadContext
-from csfc_core.job import load_job_text
-from csfc_core.pipeline import build_region, build_surface
-from csfc_core.registry import default_registry
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import LoadContext
+from csfc_core.contracts.job import load_job_text
+from csfc_core.drivers.steps import build_region, build_surface
+from csfc_core.contracts.registry import default_registry
 from csfc_surfaces.bspline import BSplineSurface
 from csfc_surfaces.composite import CompositeSurfaceLoader, merge_patches
 

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from _paths_surfaces import Example1, FakeStrip, Wave, request
-from csfc_core.model import Grid, MoveKind
-from csfc_core.registry import default_registry
+from csfc_core.contracts.model import Grid, MoveKind
+from csfc_core.contracts.registry import default_registry
 from csfc_paths.densify import chord_deviation, densify_uv
 
 

@@ -13,9 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from csfc_core import docgen, hookspecs
-from csfc_core.interfaces import KINDS
-from csfc_core.registry import Registry
+from csfc_core.contracts import hookspecs
+from csfc_core.output import docgen
+from csfc_core.contracts.interfaces import KINDS
+from csfc_core.contracts.registry import Registry
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -35,9 +36,9 @@ def pages(registry) -> dict[str, str]:
 def test_generated_pages_are_up_to_date(pages):
     for name, text in pages.items():
         committed = DOCS / name
-        assert committed.is_file(), f"docs/{name} is missing: run python -m csfc_core.docgen docs"
+        assert committed.is_file(), f"docs/{name} is missing: run python -m csfc_core.output.docgen docs"
         assert committed.read_text(encoding="utf-8") == text, (
-            f"docs/{name} is out of date: run python -m csfc_core.docgen docs"
+            f"docs/{name} is out of date: run python -m csfc_core.output.docgen docs"
         )
 
 
@@ -68,7 +69,7 @@ def test_every_builtin_plugin_is_on_the_plugin_page(pages, registry):
 def test_every_command_is_on_the_cli_page(pages):
     import typer.main
 
-    from csfc_core.cli import app
+    from csfc_core.drivers.cli import app
 
     command = typer.main.get_command(app)
     for name in command.commands:
@@ -81,7 +82,7 @@ def test_third_party_plugins_stay_off_the_reference(registry):
     import types
 
     from csfc_core import hookimpl
-    from csfc_core.interfaces import PathStrategy
+    from csfc_core.contracts.interfaces import PathStrategy
 
     class Other(PathStrategy):
         """Someone else's strategy."""
@@ -100,7 +101,7 @@ def test_third_party_plugins_stay_off_the_reference(registry):
 
 
 def test_type_names_read_well():
-    from csfc_core.schema import LOOP, POINT2, ListOf
+    from csfc_core.contracts.schema import LOOP, POINT2, ListOf
 
     assert docgen.type_name(LOOP) == "list of lists of 2 numbers"
     assert docgen.type_name(ListOf(POINT2, length=4)) == "list of 4 lists of 2 numbers"
@@ -169,7 +170,7 @@ def test_example_plugins_register_documented_classes(monkeypatch):
         monkeypatch.syspath_prepend(str(EXAMPLES / package))
     import importlib
 
-    from csfc_core.registry import KindRegistry
+    from csfc_core.contracts.registry import KindRegistry
 
     try:
         for package, kind, hook, name in [

@@ -10,10 +10,10 @@ from numpy.testing import assert_allclose
 
 import csfc_surfaces._symbolic
 import csfc_surfaces.expression
-from csfc_core.errors import InputError
-from csfc_core.interfaces import LoadContext
-from csfc_core.region import Region
-from csfc_core.surface_check import check_surface
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import LoadContext
+from csfc_core.contracts.region import Region
+from csfc_core.stages.surface_check import check_surface
 from csfc_surfaces.expression import MAX_LENGTH, ExpressionSurfaceLoader
 
 CONTEXT = LoadContext(source="job.toml", base_dir=Path("."))

@@ -1,6 +1,6 @@
 """Differential geometry against closed forms, on expression surfaces.
 
-Sign convention (csfc_core.geometry): curvature is positive where the surface
+Sign convention (csfc_core.contracts.geometry): curvature is positive where the surface
 bends towards the normal Su x Sv. All closed forms below are written for the
 normal the parametrisation gives, and flipped with ``flip_normal``.
 """
@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-import csfc_core.geometry
+import csfc_core.contracts.geometry
 from csfc_surfaces._symbolic import Graph, Program
 from csfc_surfaces.expression import ExpressionSurface, parse_expression
 
@@ -225,7 +225,7 @@ def test_monge_patch_matches_closed_form(coef, x, y):
 
 
 def test_geometry_doctest():
-    assert doctest.testmod(csfc_core.geometry).failed == 0
+    assert doctest.testmod(csfc_core.contracts.geometry).failed == 0
 
 
 # ------------------------------------------- exact derivatives (expressions)

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from csfc_grids.boundary import Layout, coons, is_valid, split_loop, winslow_smooth
 from csfc_grids.functional import GridFunctional, Metric, corner_jacobians
 from csfc_grids.minimise import Problem, minimise, minimise_nested
-from csfc_core.model import Grid
+from csfc_core.contracts.model import Grid
 
 
 def perturbed_grid(shape=(6, 5), noise=0.02, seed=0):

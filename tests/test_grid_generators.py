@@ -8,12 +8,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from _surfaces import Example1, Plane
-from csfc_core.errors import InputError
-from csfc_core.interfaces import GridRequest
-from csfc_core.model import Cutter, Grid
-from csfc_core.region import Region
-from csfc_core.registry import Registry
-from csfc_core.strip import StripModel
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import GridRequest
+from csfc_core.contracts.model import Cutter, Grid
+from csfc_core.contracts.region import Region
+from csfc_core.contracts.registry import Registry
+from csfc_core.stages.strip import ScallopStrip
 from csfc_cutters.flat import FlatCutter
 from csfc_grids import harmonic as harmonic_module
 from csfc_grids.boundary import block_expand
@@ -25,7 +25,7 @@ from csfc_grids.report import grid_report
 from csfc_grids.winslow import WinslowGrid
 
 SURFACE = Example1()
-STRIP = StripModel(SURFACE, FlatCutter(Cutter("flat", 3.0)), 0.1, lead_deg=1.0)
+STRIP = ScallopStrip(SURFACE, FlatCutter(Cutter("flat", 3.0)), 0.1, lead_deg=1.0)
 SQUARE = Region.whole_domain(SURFACE.domain)
 
 
@@ -276,7 +276,7 @@ def test_iso_never_settles_on_a_grid_without_cells():
     hole = np.column_stack([0.5 + 0.08 * np.cos(t), 0.5 + 0.08 * np.sin(t)])
     surface = Plane()
     region = Region(disc, [hole], domain=surface.domain)
-    strip = StripModel(surface, FlatCutter(Cutter("flat", 3.0)), 0.5, lead_deg=5.0)
+    strip = ScallopStrip(surface, FlatCutter(Cutter("flat", 3.0)), 0.5, lead_deg=5.0)
     generator = Registry.from_entry_points().load("grid", "iso-parametric")()
     grid = generator.generate(GridRequest(surface, region, strip, {}))
     assert grid.active.sum() > 10

@@ -113,8 +113,8 @@ def test_debug_shows_the_traceback(write_job, tmp_path):
 
 
 def test_relative_paths_resolve_against_the_job_folder(tmp_path):
-    from csfc_core.job import load_job
-    from csfc_core.registry import default_registry
+    from csfc_core.contracts.job import load_job
+    from csfc_core.contracts.registry import default_registry
 
     sub = tmp_path / "jobs"
     sub.mkdir()
@@ -124,8 +124,8 @@ def test_relative_paths_resolve_against_the_job_folder(tmp_path):
 
 
 def test_defaults_are_filled_in(write_job):
-    from csfc_core.job import load_job
-    from csfc_core.registry import default_registry
+    from csfc_core.contracts.job import load_job
+    from csfc_core.contracts.registry import default_registry
 
     job = load_job(write_job(BASE_JOB), default_registry())
     assert job["orientation"]["lead"] == 1.0 and job["orientation"]["tilt"] == 0.0

@@ -10,13 +10,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import LoadContext
-from csfc_core.job import load_job_text
-from csfc_core.model import Machine, RotaryAxis
-from csfc_core.registry import Registry
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import LoadContext
+from csfc_core.contracts.job import load_job_text
+from csfc_core.contracts.model import Machine, RotaryAxis
+from csfc_core.contracts.registry import Registry
 from _jobs import BASE_JOB
-from csfc_core.kinematic import kinematic_error
+from csfc_core.stages.kinematic_error import kinematic_error
 from csfc_machines.kinematics import CHAINS, kinematics_for
 from csfc_machines.machine_file import TurningAxis, load_machine_file, machine_from_table
 from csfc_machines.plugin import BUILTIN_MACHINES, DEFAULT_MACHINE, builtin_kinematics

@@ -18,11 +18,11 @@ import pytest
 import shapely
 from shapely.geometry import Polygon
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import LoadContext
-from csfc_core.job import load_job_text
-from csfc_core.pipeline import run_job
-from csfc_core.registry import default_registry
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import LoadContext
+from csfc_core.contracts.job import load_job_text
+from csfc_core.drivers.pipeline import run_job
+from csfc_core.contracts.registry import default_registry
 from csfc_surfaces.bspline import BSplineSurface
 from csfc_surfaces.occ import IgesSurfaceLoader, StepSurfaceLoader
 

@@ -6,17 +6,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from csfc_core.errors import InputError
-from csfc_core.kinematic import kinematic_error, limit_kinematic_error
-from csfc_core.model import MoveKind, Toolpath
-from csfc_core.orient import Orienter, OrientOptions, orient_path
-from csfc_core.region import Region
-from csfc_core.registry import default_registry
-from csfc_core.strip import StripModel
+from csfc_core.contracts.errors import InputError
+from csfc_core.stages.kinematic_error import kinematic_error, limit_kinematic_error
+from csfc_core.contracts.model import MoveKind, Toolpath
+from csfc_core.stages.orientation import Orienter, OrientOptions, orient_path
+from csfc_core.contracts.region import Region
+from csfc_core.contracts.registry import default_registry
+from csfc_core.stages.strip import ScallopStrip
 from csfc_cutters.flat import FlatCutter
-from csfc_core.model import Cutter
+from csfc_core.contracts.model import Cutter
 from csfc_surfaces.expression import ExpressionSurfaceLoader
-from csfc_core.interfaces import LoadContext
+from csfc_core.contracts.interfaces import LoadContext
 
 
 def surface(x, y, z, u=(0.0, 1.0), v=(0.0, 1.0)):
@@ -40,7 +40,7 @@ def cc_path(s, uv):
 
 def setup(s, radius=3.0, scallop=0.1, lead=2.0):
     cutter = FlatCutter(Cutter("flat", radius))
-    return StripModel(s, cutter, scallop, lead_deg=lead), cutter
+    return ScallopStrip(s, cutter, scallop, lead_deg=lead), cutter
 
 
 PLANE = ("100*u", "100*v", "0*u")
@@ -82,7 +82,7 @@ def test_global_check_retilts_where_the_local_test_is_blind():
     """On Example 1's ridge flank the curvature at the CC point is ~0 (local lead 2 deg) but the
     tool's rim reaches the concave part: the global check must lean the tool further, and the
     independent N-buffer verifier must find no gouge deeper than the chord tolerance."""
-    from csfc_core.interfaces import VerifyRequest
+    from csfc_core.contracts.interfaces import VerifyRequest
     from csfc_verify.verifier import NBufferVerifier
 
     s = surface("100*u - 50", "100*v - 50", "10*exp(-40*(2*u - 0.5 - v)**2) - 15")

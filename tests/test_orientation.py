@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from csfc_core.errors import InputError
-from csfc_core.model import Cutter
-from csfc_core.strip import StripModel
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.model import Cutter
+from csfc_core.stages.strip import ScallopStrip
 from csfc_cutters.ball import BallCutter
 from csfc_cutters.bull import BullCutter
 from csfc_cutters.flat import FlatCutter
@@ -196,7 +196,7 @@ def test_bull_pose_touches_at_the_cc_point_and_stays_above_the_tangent_plane(see
 
 # -------------------------------------------------- StripModel on surfaces
 def trough(Rc=20.0, **kw):
-    return StripModel(Cylinder(Rc, concave=True), FLAT, H, **kw)
+    return ScallopStrip(Cylinder(Rc, concave=True), FLAT, H, **kw)
 
 
 def test_lead_is_max_of_default_and_gouge_free_minimum():
@@ -207,10 +207,10 @@ def test_lead_is_max_of_default_and_gouge_free_minimum():
     assert float(lead) == pytest.approx(math.radians(10.0))
     lead, _ = trough(lead_deg=1.0, fixed_lead=True).orientation(50.0, 0.0, along)
     assert float(lead) == pytest.approx(math.radians(1.0))
-    ridge = StripModel(Cylinder(20.0, concave=False), FLAT, H, lead_deg=2.0)
+    ridge = ScallopStrip(Cylinder(20.0, concave=False), FLAT, H, lead_deg=2.0)
     lead, _ = ridge.orientation(np.full(3, 50.0), np.zeros(3), along)
     np.testing.assert_allclose(lead, math.radians(2.0))
-    bowl = StripModel(Sphere(10.0), BULL, H, lead_deg=0.0)
+    bowl = ScallopStrip(Sphere(10.0), BULL, H, lead_deg=0.0)
     expected = math.asin(2.0 * 0.1 / (1 - 0.1))  # R0 k / (1 - rc k)
     assert float(bowl.orientation(0.0, 0.0, along)[0]) == pytest.approx(expected, abs=1e-9)
 
@@ -235,7 +235,7 @@ def test_strip_widths_on_surfaces_use_the_curvature_across_the_feed():
 
 
 def test_unavoidable_gouge_names_the_place_and_a_smaller_radius():
-    model = StripModel(Cylinder(2.5, concave=True), FLAT, H, source="job.toml")
+    model = ScallopStrip(Cylinder(2.5, concave=True), FLAT, H, source="job.toml")
     assert np.isnan(model.width(10.0, 0.2, [1.0, 0.0, 0.0]))
     with pytest.raises(InputError) as info:
         model.check_gouge_free(np.array([10.0, 20.0]), np.array([0.2, -0.1]))
@@ -262,13 +262,13 @@ def test_best_direction():
     np.testing.assert_allclose(np.abs(feed[:, 0]), 1.0, atol=1e-6)
     np.testing.assert_allclose(w, float(sum(FLAT.strip_halfwidths(1 / 20, H, lam, 0.0))), rtol=1e-9)
     # Ridge: the straight section across the feed: feed across the ridge.
-    ridge = StripModel(Cylinder(20.0, concave=False), FLAT, H, lead_deg=5.0)
+    ridge = ScallopStrip(Cylinder(20.0, concave=False), FLAT, H, lead_deg=5.0)
     feed, w = ridge.best_direction(50.0, 0.0)
     assert abs(feed[1]) == pytest.approx(1.0, abs=1e-6)
     assert float(w) == pytest.approx(float(sum(FLAT.strip_halfwidths(0.0, H, math.radians(5.0), 0.0))), rel=1e-9)
     # Unit feeds in the tangent plane, any sampling.
     surf = Sphere(10.0)
-    model = StripModel(surf, BALL, H)
+    model = ScallopStrip(surf, BALL, H)
     feed, w = model.best_direction(np.array([1.0, -2.0]), np.array([0.5, 3.0]), samples=12)
     np.testing.assert_allclose(np.linalg.norm(feed, axis=-1), 1.0)
     np.testing.assert_allclose(np.einsum("ij,ij->i", feed, surf.normal([1.0, -2.0], [0.5, 3.0])), 0.0, atol=1e-12)
@@ -288,7 +288,7 @@ def test_spacing_limit_and_chord():
     a, b = np.array([[40.0, 0.0]]), np.array([[60.0, 0.0]])
     np.testing.assert_allclose(model.spacing_limit(a, b), [straight], atol=1e-12)
     np.testing.assert_allclose(model.chord(a, b), [20.0])
-    plane = StripModel(Plane(), FLAT, H, lead_deg=5.0)
+    plane = ScallopStrip(Plane(), FLAT, H, lead_deg=5.0)
     uv = np.array([[0.1, 0.2], [0.5, 0.5]])
     np.testing.assert_allclose(plane.spacing_limit(uv, uv[::-1]), 2 * [float(sum(FLAT.strip_halfwidths(0.0, H, math.radians(5.0), 0.0)))])
 
@@ -308,7 +308,7 @@ def test_bad_orientation_options():
     with pytest.raises(InputError, match="orientation.tilt"):
         trough(tilt_deg=-90.0)
     with pytest.raises(InputError, match="tolerance.scallop"):
-        StripModel(Plane(), FLAT, 0.0)
+        ScallopStrip(Plane(), FLAT, 0.0)
 
 
 def test_fixed_lead_that_gouges_gives_no_width():
@@ -319,16 +319,16 @@ def test_fixed_lead_that_gouges_gives_no_width():
 
 
 def test_large_batches_run_on_threads_with_the_same_results(monkeypatch):
-    import csfc_core.strip as strip_module
+    import csfc_core.stages.strip as strip_module
 
     surface = Sphere(10.0)
-    model = StripModel(surface, BULL, H, lead_deg=2.0)
+    model = ScallopStrip(surface, BULL, H, lead_deg=2.0)
     rng = np.random.default_rng(3)
     n = 3 * strip_module.CHUNK_POINTS + 17
     u, v = rng.uniform(-4, 4, n), rng.uniform(-4, 4, n)
     feed = rng.normal(size=(n, 3))
     monkeypatch.setattr(strip_module, "THREADS", 2)
     threaded = model.halfwidths(u, v, feed)
-    serial = StripModel(surface, BULL, H, lead_deg=2.0)
+    serial = ScallopStrip(surface, BULL, H, lead_deg=2.0)
     serial._threads = False
     np.testing.assert_array_equal(np.array(threaded), np.array(serial.halfwidths(u, v, feed)))

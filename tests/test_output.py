@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from csfc_core.output import OutputSet, npz_bytes, write_atomic
+from csfc_core.output.files import OutputSet, npz_bytes, write_atomic
 
 
 def test_write_atomic_replaces_only_on_success(tmp_path, monkeypatch):

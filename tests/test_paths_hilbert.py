@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from _paths_surfaces import Example1, FakeStrip, Wave, request
-from csfc_core.model import Grid, MoveKind
+from csfc_core.contracts.model import Grid, MoveKind
 from csfc_paths.hilbert import (
     HilbertStrategy,
     curve_states,

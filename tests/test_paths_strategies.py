@@ -9,9 +9,9 @@ from hypothesis import strategies as st
 from scipy.ndimage import label
 
 from _paths_surfaces import Example1, FakeStrip, Wave, block_mask, request
-from csfc_core.errors import InputError
-from csfc_core.model import Grid, MoveKind
-from csfc_core.registry import default_registry
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.model import Grid, MoveKind
+from csfc_core.contracts.registry import default_registry
 from csfc_paths._common import active_nodes, node_steps_on_surface
 from csfc_paths.spiral import spiral_order
 from csfc_paths.zigzag import zigzag_chains

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from _gcode import parse_gcode, parse_heidenhain, sample_request, sample_toolpath
-from csfc_core.errors import InputError
-from csfc_core.model import MoveKind
-from csfc_core.registry import Registry
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.model import MoveKind
+from csfc_core.contracts.registry import Registry
 from csfc_machines.plugin import builtin_kinematics
 from csfc_post.apt import read_cldata
 

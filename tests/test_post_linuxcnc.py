@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from _gcode import parse_canon, parse_gcode, sample_request, sample_toolpath
-from csfc_core.model import MoveKind
+from csfc_core.contracts.model import MoveKind
 from csfc_machines.plugin import BUILTIN_MACHINES, builtin_kinematics
 from csfc_post.gcode import FanucPost, LinuxcncPost
 

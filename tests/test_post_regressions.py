@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from _gcode import parse_gcode, parse_heidenhain, sample_request, toolpath_from, unit_axes
-from csfc_core.model import MoveKind
+from csfc_core.contracts.model import MoveKind
 from csfc_machines.plugin import builtin_kinematics
 from csfc_post._common import DEFAULT_ROTARY_FEED
 from csfc_post.gcode import FanucPost, LinuxcncPost

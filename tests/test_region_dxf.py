@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from ezdxf.math import closed_uniform_bspline
 
-from csfc_core.errors import InputError
-from csfc_core.region_dxf import load_dxf_region
+from csfc_core.contracts.errors import InputError
+from csfc_core.stages.region_dxf import load_dxf_region
 
 DOMAIN = ((0.0, 100.0), (0.0, 60.0))
 SQUARE = [(5, 5), (95, 5), (95, 55), (5, 55)]

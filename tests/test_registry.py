@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from csfc_core import hookspecs
-from csfc_core.errors import PluginConflictError
-from csfc_core.interfaces import KINDS
-from csfc_core.registry import PluginLoadWarning, Registry
+from csfc_core.contracts import hookspecs
+from csfc_core.contracts.errors import PluginConflictError
+from csfc_core.contracts.interfaces import KINDS
+from csfc_core.contracts.registry import PluginLoadWarning, Registry
 
 DEMO = Path(__file__).parent / "demo_plugin" / "csfc_demo_plugin"
 
@@ -88,7 +88,7 @@ def test_same_kind_and_name_is_an_error_naming_both_packages(site):
 
 
 def test_conflict_is_a_clean_cli_error(site, cli):
-    import csfc_core.registry as registry_module
+    import csfc_core.contracts.registry as registry_module
 
     install_demo(site, {"clash": "csfc_demo_plugin.clash"})
     registry_module._default = None

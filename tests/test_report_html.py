@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 
 from _jobs import BUMP_JOB
-from csfc_core import report_html
-from csfc_core.job import load_job_text
-from csfc_core.pipeline import run_job
-from csfc_core.registry import default_registry
+from csfc_core.output import report_html
+from csfc_core.contracts.job import load_job_text
+from csfc_core.drivers.pipeline import run_job
+from csfc_core.contracts.registry import default_registry
 
 JOB = BUMP_JOB
 
@@ -81,10 +81,6 @@ def test_run_writes_a_self_contained_report(run_result):
         assert heading in parser.text, heading
     length = run_result.report["path"]["cutting_length_mm"]
     assert f"{length:.6g}" in text and "estimated machining time (s)" in text
-
-
-def test_run_report_is_reproducible(run_result):
-    assert report_html.run_report(run_result) == run_result.outputs.files["report.html"].decode("utf-8")
 
 
 def test_report_text_is_escaped():

@@ -15,7 +15,7 @@ from _jobs import SMALL_JOB
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
-    from csfc_core.cli import main
+    from csfc_core.drivers.cli import main
 
     folder = tmp_path_factory.mktemp("run")
     (folder / "small.toml").write_text(SMALL_JOB)
@@ -44,7 +44,7 @@ def test_run_writes_every_stage(small_run):
 
 
 def test_same_job_gives_identical_files(small_run, tmp_path):
-    from csfc_core.cli import main
+    from csfc_core.drivers.cli import main
 
     assert main(["run", str(small_run / "small.toml"), "--out", str(tmp_path / "again")]) == 0
     for name in EXPECTED - {"timing.json"}:

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from csfc_core.errors import InputError
-from csfc_core.model import Cutter
-from csfc_core.registry import default_registry
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.model import Cutter
+from csfc_core.contracts.registry import default_registry
 from csfc_cutters.ball import BallCutter
 from csfc_cutters.bull import BullCutter
 from csfc_cutters.flat import FlatCutter

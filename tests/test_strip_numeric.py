@@ -21,7 +21,7 @@ import math
 import numpy as np
 import pytest
 
-from csfc_core.model import Cutter
+from csfc_core.contracts.model import Cutter
 from csfc_cutters.ball import BallCutter
 from csfc_cutters.bull import BullCutter
 from csfc_cutters.flat import FlatCutter

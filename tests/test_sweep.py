@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from _jobs import BUMP_JOB
-from csfc_core.errors import InputError, NotAvailableError
-from csfc_core.registry import default_registry
-from csfc_core.sweep import load_sweep, run_sweep
+from csfc_core.contracts.errors import InputError, NotAvailableError
+from csfc_core.contracts.registry import default_registry
+from csfc_core.drivers.sweep import load_sweep, run_sweep
 
 #: Tiny and unverified: a point takes a fraction of a second.
 JOB = BUMP_JOB + """\

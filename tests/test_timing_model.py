@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from csfc_core.model import MoveKind
-from csfc_core.timing_model import FeedModel, estimate, junction_speed, machining_time, plan_speeds
+from csfc_core.contracts.model import MoveKind
+from csfc_core.stages.machining_time import FeedModel, estimate, junction_speed, machining_time, plan_speeds
 
 F_MM_MIN = 1200.0
 F = F_MM_MIN / 60.0  # 20 mm/s
@@ -147,7 +147,7 @@ def test_planned_speeds_are_feasible_and_maximal(lengths, a):
 
 
 def test_machining_time_reads_the_post_section():
-    from csfc_core.model import Toolpath
+    from csfc_core.contracts.model import Toolpath
 
     pts = polyline([0, 0, 0], [60, 0, 0])
     path = Toolpath(uv=np.zeros((2, 2)), points=pts, normals=np.tile([0, 0, 1.0], (2, 1)),

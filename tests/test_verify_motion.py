@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from csfc_core.model import MoveKind
+from csfc_core.contracts.model import MoveKind
 from csfc_verify.nbuffer import _LinesOnMoves
 from csfc_verify.motion import interpolate, slerp, sub_poses
 from csfc_verify.tool_solid import _dot

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from _verify_surfaces import Cylinder, Plane, passes, region_box, toolpath
-from csfc_core.interfaces import VerifyRequest
-from csfc_core.model import Cutter, MoveKind
+from csfc_core.contracts.interfaces import VerifyRequest
+from csfc_core.contracts.model import Cutter, MoveKind
 from csfc_verify.verifier import NBufferVerifier
 
 PLANE = Plane(30.0, 30.0)

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from _verify_surfaces import Plane, passes, region_box
-from csfc_core.errors import InputError
-from csfc_core.interfaces import VerifyRequest
-from csfc_core.model import Cutter
-from csfc_core.region import Region
-from csfc_core.registry import Registry
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import VerifyRequest
+from csfc_core.contracts.model import Cutter
+from csfc_core.contracts.region import Region
+from csfc_core.contracts.registry import Registry
 from csfc_verify.verifier import NBufferVerifier
 
 PLANE = Plane(30.0, 30.0)

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from csfc_core.errors import InputError
-from csfc_core.model import Cutter
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.model import Cutter
 from csfc_verify.tool_solid import ToolSolid, quadratic_interval
 
 CUTTERS = {

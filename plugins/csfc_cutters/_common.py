@@ -34,8 +34,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from csfc_core.errors import InputError
-from csfc_core.schema import NUMBER, REQUIRED, Option
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.schema import NUMBER, REQUIRED, Option
 
 FloatArray = NDArray[np.float64]
 

@@ -22,7 +22,7 @@ concave radius ``<= r`` gouges whatever the orientation: NaN.
 
 Examples
 --------
->>> from csfc_core.model import Cutter
+>>> from csfc_core.contracts.model import Cutter
 >>> ball = BallCutter(Cutter("ball", 3.0, corner_radius=3.0))
 >>> [round(2 * float(ball.strip_halfwidths(k, 0.1, 0.0, 0.0)[0]), 3) for k in (0.0, -1 / 20, 1 / 20)]
 [1.536, 1.429, 1.671]
@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from csfc_core.interfaces import CutterModel
-from csfc_core.model import Cutter
-from csfc_core.schema import Schema
+from csfc_core.contracts.interfaces import CutterModel
+from csfc_core.contracts.model import Cutter
+from csfc_core.contracts.schema import Schema
 
 from ._common import LENGTH, RADIUS, as_float, check_length_covers, pose_from_offsets, surface_arc
 

@@ -37,7 +37,7 @@ possible only while ``R k < 1``.
 
 Examples
 --------
->>> from csfc_core.model import Cutter
+>>> from csfc_core.contracts.model import Cutter
 >>> bull = BullCutter(Cutter("bull", 3.0, corner_radius=3.0))
 >>> round(2 * float(bull.strip_halfwidths(0.0, 0.1, 0.1, 0.0)[0]), 3)   # the ball value
 1.536
@@ -50,10 +50,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import CutterModel
-from csfc_core.model import Cutter
-from csfc_core.schema import NUMBER, REQUIRED, Option, Schema
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import CutterModel
+from csfc_core.contracts.model import Cutter
+from csfc_core.contracts.schema import NUMBER, REQUIRED, Option, Schema
 
 from ._common import (
     LENGTH,

@@ -27,7 +27,7 @@ is at rounding level. Without tilt only one side is computed (symmetry).
 
 Examples
 --------
->>> from csfc_core.model import Cutter
+>>> from csfc_core.contracts.model import Cutter
 >>> import numpy as np
 >>> flat = FlatCutter(Cutter("flat", 3.0))
 >>> wl, wr = flat.strip_halfwidths(0.0, 0.1, np.radians(5.0), 0.0)
@@ -42,9 +42,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from csfc_core.interfaces import CutterModel
-from csfc_core.model import Cutter
-from csfc_core.schema import Schema
+from csfc_core.contracts.interfaces import CutterModel
+from csfc_core.contracts.model import Cutter
+from csfc_core.contracts.schema import Schema
 
 from ._common import LENGTH, RADIUS, FloatArray, as_float, pose_from_offsets, surface_arc
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from shapely.geometry import Polygon, box
 
-from csfc_core.interfaces import ExampleJob
+from csfc_core.contracts.interfaces import ExampleJob
 
 
 def _loop_toml(points: np.ndarray) -> str:

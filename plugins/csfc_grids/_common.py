@@ -45,10 +45,10 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import GridRequest
-from csfc_core.model import Grid
-from csfc_core.schema import BOOLEAN, INTEGER, NUMBER, POINT2, STRING, ListOf, Option, Schema
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import GridRequest
+from csfc_core.contracts.model import Grid
+from csfc_core.contracts.schema import BOOLEAN, INTEGER, NUMBER, POINT2, STRING, ListOf, Option, Schema
 
 from .boundary import Layout, coons, hole_mask, is_valid, split_loop, untangle, winslow_smooth
 from .control import PairField, grid_pairs, lines_to_add, released, resample_grid, resample_index

@@ -17,7 +17,7 @@ A hole (pocket, island) is handled by masking: every cell that touches the
 hole is inactive (``Grid.mask`` False), and masking is done in aligned 2x2
 cell blocks (cells ``2I, 2I+1`` x ``2J, 2J+1``). Reasons:
 
-* the :class:`~csfc_core.model.Grid` of the pipeline is one structured
+* the :class:`~csfc_core.contracts.model.Grid` of the pipeline is one structured
   index space; a block-structured grid would need several index spaces and
   interface bookkeeping in every path strategy;
 * it is robust: the masked grid is the outer boundary-conforming grid, which

@@ -58,9 +58,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from csfc_core.interfaces import GridGenerator, GridRequest
-from csfc_core.model import Grid
-from csfc_core.schema import BOOLEAN, NUMBER, STRING, Option, Schema
+from csfc_core.contracts.interfaces import GridGenerator, GridRequest
+from csfc_core.contracts.model import Grid
+from csfc_core.contracts.schema import BOOLEAN, NUMBER, STRING, Option, Schema
 
 from ._common import AdaptiveLoop, Domain, narrow_direction, direction_options, minimiser_options, refinement_options, region_options, validated
 from .control import node_excess, update_control

@@ -28,9 +28,9 @@ from typing import ClassVar
 import numpy as np
 import shapely
 
-from csfc_core.interfaces import GridGenerator, GridRequest
-from csfc_core.model import Grid
-from csfc_core.schema import Schema
+from csfc_core.contracts.interfaces import GridGenerator, GridRequest
+from csfc_core.contracts.model import Grid
+from csfc_core.contracts.schema import Schema
 
 from .boundary import block_expand
 from ._common import FAMILY_OF_DIRECTION, along_track_nodes, coarsest, direction_options, line_lengths, region_options, validated, widest_strip

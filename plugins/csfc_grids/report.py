@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from csfc_core.model import Grid
+from csfc_core.contracts.model import Grid
 
 from .control import PairField, grid_pairs
 

@@ -21,9 +21,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from csfc_core.interfaces import GridGenerator, GridRequest
-from csfc_core.model import Grid
-from csfc_core.schema import NUMBER, STRING, Option, Schema
+from csfc_core.contracts.interfaces import GridGenerator, GridRequest
+from csfc_core.contracts.model import Grid
+from csfc_core.contracts.schema import NUMBER, STRING, Option, Schema
 
 from ._common import AdaptiveLoop, Domain, direction_options, minimiser_options, narrow_direction, refinement_options, region_options, validated
 from .functional import corner_jacobians

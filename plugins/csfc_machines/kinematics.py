@@ -38,14 +38,14 @@ Inverse kinematics picks, for a whole path at once, among the solutions:
 * unwinding: the primary and tilt angles are unwrapped along the path
   (``c + 2πk`` nearest the previous point) and shifted as a whole by ``2πk``
   into the axis limits. A path that cannot fit raises
-  :class:`~csfc_core.errors.InputError` naming the point and the limit.
+  :class:`~csfc_core.contracts.errors.InputError` naming the point and the limit.
 
 Angles are radians inside; joints at the interface are ``(X, Y, Z, R1, R2)``
 in mm and degrees, ``R1, R2`` the rotary letters in alphabetical order.
 
 Examples
 --------
->>> from csfc_core.model import Machine, RotaryAxis
+>>> from csfc_core.contracts.model import Machine, RotaryAxis
 >>> m = Machine("demo", "xyzac-trt", (RotaryAxis("A", "X", "table", (-90.0, 90.0)),
 ...             RotaryAxis("C", "Z", "table", None)), {})
 >>> kin = XyzacTrt(m)
@@ -65,9 +65,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import Kinematics
-from csfc_core.model import Machine, RotaryAxis
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import Kinematics
+from csfc_core.contracts.model import Machine, RotaryAxis
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]

@@ -35,9 +35,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from csfc_core.errors import InputError
-from csfc_core.model import Machine, RotaryAxis
-from csfc_core.schema import BOOLEAN, INTEGER, NUMBER, REQUIRED, STRING, TABLE, ListOf, Option, Schema
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.model import Machine, RotaryAxis
+from csfc_core.contracts.schema import BOOLEAN, INTEGER, NUMBER, REQUIRED, STRING, TABLE, ListOf, Option, Schema
 
 from .kinematics import CHAINS, LETTER_AXIS, HeadTable
 

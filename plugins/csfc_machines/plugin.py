@@ -23,9 +23,9 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from csfc_core import hookimpl
-from csfc_core.interfaces import LoadContext, MachineModel
-from csfc_core.model import Machine
-from csfc_core.schema import BOOLEAN, NUMBER, PATH, REQUIRED, Option, Schema
+from csfc_core.contracts.interfaces import LoadContext, MachineModel
+from csfc_core.contracts.model import Machine
+from csfc_core.contracts.schema import BOOLEAN, NUMBER, PATH, REQUIRED, Option, Schema
 
 from .kinematics import RotaryKinematics, kinematics_for
 from .machine_file import builtin_machine_files, load_machine_file

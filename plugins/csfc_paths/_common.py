@@ -29,10 +29,10 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import PathRequest
-from csfc_core.model import Grid, MoveKind, Toolpath
-from csfc_core.schema import Schema
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import PathRequest
+from csfc_core.contracts.model import Grid, MoveKind, Toolpath
+from csfc_core.contracts.schema import Schema
 
 from .densify import densify_uv
 from .linking import air_points, safe_z

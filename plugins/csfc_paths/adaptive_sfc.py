@@ -29,8 +29,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from csfc_core.interfaces import PathRequest
-from csfc_core.schema import NUMBER, Option, Schema
+from csfc_core.contracts.interfaces import PathRequest
+from csfc_core.contracts.schema import NUMBER, Option, Schema
 
 from .csfc import COVER_MERGE_OPTIONS, CsfcStrategy, _check_start
 

@@ -34,10 +34,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import PathRequest, PathStrategy
-from csfc_core.model import Toolpath
-from csfc_core.schema import BOOLEAN, NUMBER, POINT2, STRING, Option, Schema
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import PathRequest, PathStrategy
+from csfc_core.contracts.model import Toolpath
+from csfc_core.contracts.schema import BOOLEAN, NUMBER, POINT2, STRING, Option, Schema
 
 from ._common import (
     Chain,

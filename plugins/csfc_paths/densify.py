@@ -19,7 +19,7 @@ A quarter of a cylinder of radius 10 needs 8 chords for 0.1 mm
 (the sagitta of a chord of angle ``phi`` is ``r (1 - cos(phi / 2))``):
 
 >>> import numpy as np
->>> from csfc_core.geometry import Derivatives, Surface
+>>> from csfc_core.contracts.geometry import Derivatives, Surface
 >>> class Cylinder(Surface):
 ...     domain = ((0.0, np.pi / 2), (0.0, 1.0))
 ...     def derivatives(self, u, v, order=2):
@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.geometry import Surface
+from csfc_core.contracts.geometry import Surface
 
 FloatArray = NDArray[np.float64]
 

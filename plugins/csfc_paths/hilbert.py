@@ -40,9 +40,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from csfc_core.interfaces import PathRequest, PathStrategy
-from csfc_core.model import Grid, Toolpath
-from csfc_core.schema import BOOLEAN, INTEGER, Option, Schema
+from csfc_core.contracts.interfaces import PathRequest, PathStrategy
+from csfc_core.contracts.model import Grid, Toolpath
+from csfc_core.contracts.schema import BOOLEAN, INTEGER, Option, Schema
 
 from ._common import Chain, assemble, cell_steps_on_surface, read_options, require_active, runs
 from .linking import SAFE_HEIGHT

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.schema import NUMBER, Option
+from csfc_core.contracts.schema import NUMBER, Option
 
 FloatArray = NDArray[np.float64]
 

@@ -21,9 +21,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from csfc_core.interfaces import PathRequest, PathStrategy
-from csfc_core.model import Toolpath
-from csfc_core.schema import BOOLEAN, Option, Schema
+from csfc_core.contracts.interfaces import PathRequest, PathStrategy
+from csfc_core.contracts.model import Toolpath
+from csfc_core.contracts.schema import BOOLEAN, Option, Schema
 
 from ._common import Chain, active_nodes, assemble, node_steps_on_surface, read_options, require_active, runs
 from .linking import SAFE_HEIGHT

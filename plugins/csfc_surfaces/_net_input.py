@@ -14,7 +14,7 @@ Examples
 ...           [[[0, 0, 0], [0, 1, 0]], [[1, 0, 0], [1, 1, 1]]], source="job.toml")
 Traceback (most recent call last):
 ...
-csfc_core.errors.InputError: job.toml: surface.knots_v: must be non-decreasing, knots_v[2] = 0.5 < knots_v[1] = 1
+csfc_core.contracts.errors.InputError: job.toml: surface.knots_v: must be non-decreasing, knots_v[2] = 0.5 < knots_v[1] = 1
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.errors import InputError
+from csfc_core.contracts.errors import InputError
 
 FloatArray = NDArray[np.float64]
 

@@ -6,7 +6,7 @@ optional extra; :mod:`.occ` checks that OCP is there before calling in.
 
 A face becomes a :class:`~.bspline.BSplineSurface` (OpenCascade converts any
 other surface type with ``BRepBuilderAPI_NurbsConvert``, which also maps the
-trimming curves) and its wires become a :class:`~csfc_core.region.Region` in
+trimming curves) and its wires become a :class:`~csfc_core.contracts.region.Region` in
 (u, v): the outer wire and one hole per inner wire. Each edge's pcurve (its
 curve in the face's parameter plane) is sampled and refined until the surface
 image of every polygon segment's midpoint is within ``tolerance`` mm of the
@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from csfc_core.errors import InputError
-from csfc_core.region import Region
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.region import Region
 
 from ._net_input import Net, check_net
 from .bspline import BSplineSurface

@@ -51,10 +51,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import NdBSpline
 
-from csfc_core.errors import InputError
-from csfc_core.geometry import Derivatives, Surface
-from csfc_core.interfaces import LoadContext, SurfaceLoader
-from csfc_core.schema import BOOLEAN, INTEGER, NUMBER, PATH, ListOf, Option, Schema, ValueType
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.geometry import Derivatives, Surface
+from csfc_core.contracts.interfaces import LoadContext, SurfaceLoader
+from csfc_core.contracts.schema import BOOLEAN, INTEGER, NUMBER, PATH, ListOf, Option, Schema, ValueType
 
 from ._net_input import Net, check_net
 

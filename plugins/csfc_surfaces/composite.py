@@ -61,9 +61,9 @@ from typing import Any, ClassVar, Sequence
 
 import numpy as np
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import LoadContext, SurfaceLoader
-from csfc_core.schema import BOOLEAN, INTEGER, NUMBER, PATH, REQUIRED, TABLE, ListOf, Option, Schema
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import LoadContext, SurfaceLoader
+from csfc_core.contracts.schema import BOOLEAN, INTEGER, NUMBER, PATH, REQUIRED, TABLE, ListOf, Option, Schema
 
 from ._net_input import Net, check_net
 from .bspline import NET_KEYS, BSplineSurface, _check_inline_or_file, _net_options, read_net_file

@@ -30,7 +30,7 @@ Examples
 >>> ExpressionSurface("u", "v", "__import__('os').system('x')")  # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-csfc_core.errors.InputError: surface.z: attribute access ('.system') not allowed at column 18; only calls of sin, ...
+csfc_core.contracts.errors.InputError: surface.z: attribute access ('.system') not allowed at column 18; only calls of sin, ...
 """
 
 from __future__ import annotations
@@ -41,10 +41,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from csfc_core.errors import InputError
-from csfc_core.geometry import Derivatives, Surface
-from csfc_core.interfaces import LoadContext, SurfaceLoader
-from csfc_core.schema import BOOLEAN, POINT2, REQUIRED, STRING, Option, Schema
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.geometry import Derivatives, Surface
+from csfc_core.contracts.interfaces import LoadContext, SurfaceLoader
+from csfc_core.contracts.schema import BOOLEAN, POINT2, REQUIRED, STRING, Option, Schema
 
 from ._symbolic import FUNCTIONS, Graph, Node, Program
 

@@ -30,10 +30,10 @@ import importlib
 from pathlib import Path
 from typing import Any, ClassVar
 
-from csfc_core.errors import InputError
-from csfc_core.geometry import Surface
-from csfc_core.interfaces import LoadContext, SurfaceLoader
-from csfc_core.schema import BOOLEAN, NUMBER, PATH, REQUIRED, Option, Schema, ValueType
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.geometry import Surface
+from csfc_core.contracts.interfaces import LoadContext, SurfaceLoader
+from csfc_core.contracts.schema import BOOLEAN, NUMBER, PATH, REQUIRED, Option, Schema, ValueType
 
 from .bspline import shown_name
 

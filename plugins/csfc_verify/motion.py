@@ -14,7 +14,7 @@ continuous motion, which the verifier uses to refine a minimum between them
 Examples
 --------
 >>> import numpy as np
->>> from csfc_core.model import MoveKind
+>>> from csfc_core.contracts.model import MoveKind
 >>> tips = np.array([[0.0, 0, 0], [1.0, 0, 0], [1.0, 0, 5]])
 >>> axes = np.tile([0.0, 0, 1], (3, 1))
 >>> kinds = np.array([MoveKind.RAPID, MoveKind.FEED, MoveKind.RETRACT])

@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.region import Region
+from csfc_core.contracts.region import Region
 
 FloatArray = NDArray[np.float64]
 

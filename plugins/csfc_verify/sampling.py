@@ -11,8 +11,8 @@ that fractions are fractions of surface area, not of sample counts.
 Examples
 --------
 >>> import numpy as np
->>> from csfc_core.geometry import Derivatives, Surface
->>> from csfc_core.region import Region
+>>> from csfc_core.contracts.geometry import Derivatives, Surface
+>>> from csfc_core.contracts.region import Region
 >>> class Square(Surface):  # 10 x 10 mm
 ...     domain = ((0.0, 1.0), (0.0, 1.0))
 ...     def derivatives(self, u, v, order=2):
@@ -32,8 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.geometry import Surface, singular_mask
-from csfc_core.region import Region
+from csfc_core.contracts.geometry import Surface, singular_mask
+from csfc_core.contracts.region import Region
 
 FloatArray = NDArray[np.float64]
 

@@ -49,8 +49,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.errors import InputError
-from csfc_core.model import Cutter
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.model import Cutter
 
 FloatArray = NDArray[np.float64]
 

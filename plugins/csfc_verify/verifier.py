@@ -43,10 +43,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import Verifier, VerifyRequest
-from csfc_core.model import MoveKind
-from csfc_core.schema import BOOLEAN, INTEGER, NUMBER, Option, Schema
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import Verifier, VerifyRequest
+from csfc_core.contracts.model import MoveKind
+from csfc_core.contracts.schema import BOOLEAN, INTEGER, NUMBER, Option, Schema
 
 from .nbuffer import MaterialModel, Window
 from .peaks import climb, local_extremes

@@ -23,9 +23,9 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import Kinematics, PostRequest
-from csfc_core.model import MoveKind
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import Kinematics, PostRequest
+from csfc_core.contracts.model import MoveKind
 
 FloatArray = NDArray[np.float64]
 

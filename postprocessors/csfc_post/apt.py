@@ -29,9 +29,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.errors import InputError
-from csfc_core.interfaces import Postprocessor, PostRequest
-from csfc_core.model import MoveKind, Toolpath
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import Postprocessor, PostRequest
+from csfc_core.contracts.model import MoveKind, Toolpath
 
 from ._common import (
     LENGTH_DECIMALS,

@@ -16,8 +16,8 @@ from contextlib import contextmanager
 import ezdxf
 import numpy as np
 
-from csfc_core.interfaces import Postprocessor, PostRequest
-from csfc_core.model import MoveKind
+from csfc_core.contracts.interfaces import Postprocessor, PostRequest
+from csfc_core.contracts.model import MoveKind
 
 from ._common import LENGTH_DECIMALS, poses_of, rounded
 

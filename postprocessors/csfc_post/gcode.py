@@ -28,7 +28,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from csfc_core.interfaces import Postprocessor, PostRequest
+from csfc_core.contracts.interfaces import Postprocessor, PostRequest
 
 from ._common import (
     LENGTH_DECIMALS,

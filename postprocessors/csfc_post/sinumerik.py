@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from csfc_core.interfaces import Postprocessor, PostRequest
+from csfc_core.contracts.interfaces import Postprocessor, PostRequest
 
 from ._common import (
     LENGTH_DECIMALS,

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from csfc_core.interfaces import Postprocessor, PostRequest
-from csfc_core.model import MoveKind
+from csfc_core.contracts.interfaces import Postprocessor, PostRequest
+from csfc_core.contracts.model import MoveKind
 
 from ._common import ANGLE_DECIMALS, LENGTH_DECIMALS, VECTOR_DECIMALS, feeds_of, format_column, lines_bytes, poses_of
 

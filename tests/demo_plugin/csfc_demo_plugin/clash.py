@@ -1,7 +1,7 @@
 """A plugin that registers a surface named like the built-in one."""
 
 from csfc_core import hookimpl
-from csfc_core.interfaces import SurfaceLoader
+from csfc_core.contracts.interfaces import SurfaceLoader
 
 
 class ClashingSurface(SurfaceLoader):

@@ -1,8 +1,8 @@
 """Registers one path strategy and one example, as a third party would."""
 
 from csfc_core import hookimpl
-from csfc_core.interfaces import ExampleJob, PathStrategy
-from csfc_core.schema import NUMBER, Option, Schema
+from csfc_core.contracts.interfaces import ExampleJob, PathStrategy
+from csfc_core.contracts.schema import NUMBER, Option, Schema
 
 
 class DemoStrategy(PathStrategy):

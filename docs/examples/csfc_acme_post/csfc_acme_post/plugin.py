@@ -25,9 +25,9 @@ from __future__ import annotations
 import numpy as np
 
 from csfc_core import hookimpl
-from csfc_core.errors import InputError
-from csfc_core.interfaces import Postprocessor, PostRequest
-from csfc_core.model import MoveKind
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import Postprocessor, PostRequest
+from csfc_core.contracts.model import MoveKind
 
 #: Shortest move time the controller accepts (s).
 MIN_TIME_S = 0.001

@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from csfc_core import hookimpl
-from csfc_core.errors import InputError
-from csfc_core.interfaces import PathRequest, PathStrategy
-from csfc_core.model import MoveKind, Toolpath
-from csfc_core.schema import NUMBER, Option, Schema
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.interfaces import PathRequest, PathStrategy
+from csfc_core.contracts.model import MoveKind, Toolpath
+from csfc_core.contracts.schema import NUMBER, Option, Schema
 
 
 def diagonal_order(n: int, m: int) -> np.ndarray:

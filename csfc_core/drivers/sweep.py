@@ -10,7 +10,7 @@ A sweep file is TOML with one ``[sweep]`` table::
 
     # optional settings
     processes = 2           # local worker processes (default 2; 1 runs in this process)
-    until = "post"          # last stage of every run: grid, path, orient or post
+    until = "verify"        # last stage of every run: a stage name, e.g. grid, path, post, verify
     plots = false           # write each point's PNGs (grid, path, scallop map)
     bound = true            # compute each point's lower bound on the path length
     x = "scallop"           # parameter on the x axis of sweep.png (default: the first numeric one)
@@ -49,12 +49,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .compare import COLUMNS, Outcome, csv_text, failed_row, row_metrics
-from .errors import InputError, NotAvailableError
-from .job import CORE_SECTIONS, Job, load_job, load_job_text, read_toml_file, validate_job
-from .output import OutputSet, json_bytes
-from .registry import Registry
-from .schema import BOOLEAN, INTEGER, STRING, Option, Schema, _did_you_mean
+from csfc_core.drivers.compare import COLUMNS, Outcome, csv_text, failed_row, row_metrics
+from csfc_core.drivers.pipeline import stage_names
+from csfc_core.contracts.errors import InputError, NotAvailableError
+from csfc_core.contracts.job import CORE_SECTIONS, Job, load_job, load_job_text, read_toml_file, validate_job
+from csfc_core.output.files import OutputSet, json_bytes
+from csfc_core.contracts.registry import Registry
+from csfc_core.contracts.schema import BOOLEAN, INTEGER, STRING, Option, Schema, _did_you_mean
 
 #: Short parameter names and the job keys they stand for.
 ALIASES = {
@@ -64,12 +65,11 @@ ALIASES = {
     "grid": "grid.generator",
     "cutter": "cutter.kind",
 }
-STAGES = ("grid", "path", "orient", "post")
 SETTINGS = Schema(
     [
         Option("job", STRING, "The base job: a job file (relative to the sweep file) or a built-in example name."),
         Option("processes", INTEGER, "Local worker processes (1: in this process).", 2, ge=1),
-        Option("until", STRING, "Last stage of every run.", "post", choices=STAGES),
+        Option("until", STRING, "Last stage of every run (see the pipeline page).", "verify", choices=stage_names()),
         Option("plots", BOOLEAN, "Write each point's PNG plots.", False),
         Option("bound", BOOLEAN, "Compute each point's lower bound on the path length.", True),
         Option("x", STRING, "Parameter on the x axis of sweep.png (default: the first numeric one)."),
@@ -213,18 +213,18 @@ def point_job(sweep: Sweep, values: tuple[Any, ...], registry: Registry) -> Job:
 # ------------------------------------------------------------------ running
 def run_point(job: Job, until: str, plots: bool, bound: bool) -> Outcome:
     """Run one point (in a worker process or on a Dask worker); never raises."""
-    from .pipeline import run_job
-    from .registry import default_registry
+    from csfc_core.drivers.pipeline import run_job
+    from csfc_core.contracts.registry import default_registry
 
     clock = time.perf_counter()
     try:
         registry = default_registry()
         result = run_job(job, registry, until=until, verify=True, plots=plots)
-        row = {"status": "ok", **row_metrics(result.report, result)}
+        row = {"status": "ok", **row_metrics(result.report)}
         if until == "grid":
             row.pop("path_length_mm", None)
         if bound and row.get("path_length_mm"):
-            from .bound import lower_bound
+            from csfc_core.stages.bound import lower_bound
 
             b = lower_bound(result.setup.strip, result.setup.region)
             row["lower_bound_mm"] = b["lower_bound_mm"]
@@ -306,7 +306,7 @@ def run_sweep(
     outputs.add("sweep.md", _markdown(name, sweep, rows, columns))
     outputs.add("sweep.csv", csv_text(rows, columns))
     outputs.add("sweep.png", _plot(sweep, rows))
-    from .report_html import table_page
+    from csfc_core.output.report_html import table_page
 
     intro = f"Sweep {name} of job {sweep.job.name}: {len(rows)} points. Each point's files are in its folder."
     outputs.add("report.html", table_page(f"csfc sweep: {name}", columns, rows, intro=intro, images=[("sweep", outputs.files["sweep.png"])]))
@@ -318,7 +318,7 @@ def run_sweep(
 
 
 def _markdown(name: str, sweep: Sweep, rows, columns) -> str:
-    from .compare import _fmt
+    from csfc_core.drivers.compare import _fmt
 
     swept = ", ".join(f"{p.name} ({p.path})" for p in sweep.parameters)
     lines = [f"# csfc sweep: {name}", "", f"Base job: {sweep.job.name}; parameters: {swept}.", ""]
@@ -335,7 +335,7 @@ def _numeric(values: tuple[Any, ...]) -> bool:
 
 
 def _plot(sweep: Sweep, rows: list[dict[str, Any]]) -> bytes:
-    from .plots import compare_bars_png, sweep_lines_png
+    from csfc_core.output.plots import compare_bars_png, sweep_lines_png
 
     x_name = sweep.settings["x"]
     x = next((p for p in sweep.parameters if x_name in (p.name, p.path)), None) if x_name else None
@@ -357,7 +357,7 @@ def _plot(sweep: Sweep, rows: list[dict[str, Any]]) -> bytes:
 
 
 def _print(console: Any, name: str, rows, columns, timing) -> None:
-    from .compare import print_table
+    from csfc_core.drivers.compare import print_table
 
     print_table(console, name, rows, None, timing, columns=columns, title="csfc sweep")
 

@@ -34,10 +34,10 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from .errors import CsfcError, InputError
-from .job import CORE_SECTIONS, Job, validate_job
-from .output import OutputSet, json_bytes
-from .registry import Registry, default_registry
+from csfc_core.contracts.errors import CsfcError, InputError
+from csfc_core.contracts.job import CORE_SECTIONS, Job, validate_job
+from csfc_core.output.files import OutputSet, json_bytes
+from csfc_core.contracts.registry import Registry, default_registry
 
 #: The paper's Table 1 (mm), for the unimodal example.
 PAPER_TABLE1 = {
@@ -96,7 +96,7 @@ def _option_tables(job: Job, registry: Registry, key: str, kind: str) -> dict[st
     for name, value in tables.items():
         where = f"compare.{key}.{name}"
         if name not in plugins and name not in cells:
-            from .schema import _did_you_mean
+            from csfc_core.contracts.schema import _did_you_mean
 
             hint = _did_you_mean(name, [*plugins, *cells])
             raise InputError(f"is neither a {kind} plugin nor a cell '<grid>-<strategy>'{hint}", source=job.source, field=where)
@@ -140,8 +140,8 @@ def grid_key(job: Job) -> str:
 
 
 # ------------------------------------------------------------------ running
-def row_metrics(report: Mapping[str, Any], result: Any = None) -> dict[str, Any]:
-    """The table's figures from a run report (and the run, for the machining time)."""
+def row_metrics(report: Mapping[str, Any]) -> dict[str, Any]:
+    """The table's figures from a run report."""
     path = report.get("path", {})
     grid = report.get("grid", {})
     row: dict[str, Any] = {
@@ -155,10 +155,6 @@ def row_metrics(report: Mapping[str, Any], result: Any = None) -> dict[str, Any]
         "violating_pairs": grid.get("violating_pairs"),
     }
     timing = report.get("machining_time")
-    if timing is None and result is not None and result.path is not None and result.path.tips is not None:
-        from .timing_model import machining_time
-
-        timing = machining_time(result.path, result.setup.job["post"])
     if timing is not None:
         row["machining_time_s"] = timing["total_s"]
         row["cutting_time_s"] = timing["cutting_s"]
@@ -196,7 +192,8 @@ def _failed(exc: BaseException, seconds: float, source: str | None = None) -> Ou
 
 def run_group(jobs: list[Job]) -> list[Outcome]:
     """Make the group's grid once and run every cell on it (in a worker process); never raises."""
-    from .pipeline import make_grid, prepare, run_job
+    from csfc_core.drivers.pipeline import run_job
+    from csfc_core.drivers.steps import make_grid, prepare
 
     registry = default_registry()
     clock = time.perf_counter()
@@ -213,11 +210,11 @@ def run_group(jobs: list[Job]) -> list[Outcome]:
         try:
             # The setup is shared; the path and later stages read the cell's own job from it.
             reuse = (dataclasses.replace(setup, job=job), grid, grid_seconds)
-            result = run_job(job, registry, until="post", verify=True, reuse=reuse)
+            result = run_job(job, registry, verify=True, reuse=reuse)
         except Exception as exc:
             outcomes.append(_failed(exc, grid_seconds + time.perf_counter() - clock, job.source))
             continue
-        row = {"status": "ok", **row_metrics(result.report, result)}
+        row = {"status": "ok", **row_metrics(result.report)}
         timing = {k: float(v) for k, v in result.timing.items()}
         timing["compute_s"] = grid_seconds + time.perf_counter() - clock
         files = {name: data for name, data in result.outputs.files.items() if name != "timing.json"}
@@ -240,9 +237,9 @@ def _run_groups(groups: list[list[Job]], workers: int) -> list[list[Outcome]]:
 
 
 def lower_bound_of(job: Job, registry: Registry) -> dict[str, Any] | None:
-    """The job's lower bound on the path length (``csfc_core.bound``), or None if it cannot be had."""
-    from .bound import lower_bound
-    from .pipeline import prepare
+    """The job's lower bound on the path length (``csfc_core.stages.bound``), or None if it cannot be had."""
+    from csfc_core.stages.bound import lower_bound
+    from csfc_core.drivers.steps import prepare
 
     setup = prepare(job, registry)
     try:
@@ -405,7 +402,7 @@ def print_table(
 
 
 def _chart(name: str, rows: list[dict[str, Any]], bound: dict[str, Any] | None) -> bytes:
-    from .plots import compare_bars_png
+    from csfc_core.output.plots import compare_bars_png
 
     return compare_bars_png(
         [r["folder"] for r in rows],
@@ -418,7 +415,7 @@ def _chart(name: str, rows: list[dict[str, Any]], bound: dict[str, Any] | None) 
 
 
 def _html(name: str, rows: list[dict[str, Any]], bound: dict[str, Any] | None, files: Mapping[str, bytes]) -> str:
-    from .report_html import table_page
+    from csfc_core.output.report_html import table_page
 
     images = [("path lengths and estimated machining times", files["compare_lengths.png"])]
     seen_grids: set[bytes] = set()

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -185,8 +185,9 @@ class Toolpath:
     def __len__(self) -> int:
         return len(self.points)
 
-    def with_orientation(self, axes: FloatArray, tips: FloatArray, lead_rad: FloatArray, tilt_rad: FloatArray) -> "Toolpath":
-        return replace(self, axes=axes, tips=tips, lead_rad=lead_rad, tilt_rad=tilt_rad)
+    def with_orientation(self, tips: FloatArray, axes: FloatArray, lead_rad: FloatArray, tilt_rad: FloatArray) -> "Toolpath":
+        """A copy with CL points, tool axes, lead and tilt (tip before axis, as everywhere)."""
+        return replace(self, tips=tips, axes=axes, lead_rad=lead_rad, tilt_rad=tilt_rad)
 
     def metrics(self, turn_threshold_deg: float = 30.0) -> dict[str, Any]:
         """Cutting and rapid length (mm), turns, turn-angle histogram, retracts.
@@ -250,3 +251,65 @@ class Machine:
     offsets_mm: dict[str, float] = field(default_factory=dict)
     tcp: bool = False
     description: str = ""
+
+
+@dataclass
+class Poses:
+    """Tool poses of ``N`` cutter-contact points, one row each (what orientation produces).
+
+    ``points``, ``normals`` and ``feed`` are the CC point, the unit surface
+    normal and the unit feed there; ``tips`` and ``axes`` the CL point (tool
+    tip) and the unit tool axis; ``lead`` and ``tilt`` the inclination and the
+    tilt in radians. Rows of points in the air are NaN.
+
+    Examples
+    --------
+    >>> p = Poses.empty(3)
+    >>> p.tips.shape, bool(np.isnan(p.lead).all())
+    ((3, 3), True)
+    """
+
+    points: FloatArray
+    normals: FloatArray
+    feed: FloatArray
+    tips: FloatArray
+    axes: FloatArray
+    lead: FloatArray
+    tilt: FloatArray
+
+    #: Field names in order; vectors have 3 columns, angles none.
+    VECTORS: ClassVar[tuple[str, ...]] = ("points", "normals", "feed", "tips", "axes")
+    ANGLES: ClassVar[tuple[str, ...]] = ("lead", "tilt")
+
+    @classmethod
+    def empty(cls, n: int) -> "Poses":
+        """``n`` poses, every value NaN."""
+        vectors = {name: np.full((n, 3), np.nan) for name in cls.VECTORS}
+        return cls(**vectors, **{name: np.full(n, np.nan) for name in cls.ANGLES})
+
+    def __len__(self) -> int:
+        return len(self.tips)
+
+    def fields(self) -> dict[str, FloatArray]:
+        """The arrays by name, in field order."""
+        return {name: getattr(self, name) for name in self.VECTORS + self.ANGLES}
+
+    def assign(self, rows: NDArray[np.int_] | NDArray[np.bool_], other: "Poses") -> None:
+        """Overwrite ``rows`` with the poses of ``other`` (in place)."""
+        for name, column in self.fields().items():
+            column[rows] = getattr(other, name)
+
+    def take(self, rows: NDArray[np.int_] | NDArray[np.bool_]) -> "Poses":
+        """The poses of ``rows``, copied."""
+        return Poses(**{name: column[rows] for name, column in self.fields().items()})
+
+    def gather(self, source_row: NDArray[np.int_]) -> "Poses":
+        """One pose per entry of ``source_row``: that row's pose, NaN where it is negative."""
+        keep = source_row >= 0
+        picked = np.maximum(source_row, 0)
+        return Poses(
+            **{
+                name: np.where(keep[:, None] if column.ndim == 2 else keep, column[picked], np.nan)
+                for name, column in self.fields().items()
+            }
+        )

@@ -12,7 +12,7 @@ Examples
 >>> s.validate({"radius": -3}, source="job.toml", section="cutter")
 Traceback (most recent call last):
 ...
-csfc_core.errors.InputError: job.toml: cutter.radius: must be > 0, got -3
+csfc_core.contracts.errors.InputError: job.toml: cutter.radius: must be > 0, got -3
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from .errors import InputError
+from csfc_core.contracts.errors import InputError
 
 REQUIRED: Any = object()
 """Marker default: the option must be given."""

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import LinearRing, Polygon
 from shapely.validation import explain_validity
 
-from .errors import InputError
+from csfc_core.contracts.errors import InputError
 
 FloatArray = NDArray[np.float64]
 

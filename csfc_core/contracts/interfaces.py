@@ -3,10 +3,10 @@
 csfc_core knows these interfaces and nothing else: every concrete surface,
 cutter, grid generator, path strategy, machine, postprocessor and verifier
 lives in a plugin package and is registered through the ``csfc.plugins``
-entry-point group (see :mod:`csfc_core.hookspecs`).
+entry-point group (see :mod:`csfc_core.contracts.hookspecs`).
 
 Every plugin class has a ``name`` (what a job file writes), a one-line
-``description`` and an ``options`` :class:`~csfc_core.schema.Schema` that
+``description`` and an ``options`` :class:`~csfc_core.contracts.schema.Schema` that
 declares and validates the keys it reads from its job-file section.
 """
 
@@ -15,18 +15,17 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, ClassVar
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import Surface
-from .model import Cutter, Grid, Machine, Toolpath
-from .schema import Schema
+from csfc_core.contracts.geometry import Surface
+from csfc_core.contracts.model import Cutter, Grid, Machine, Toolpath
+from csfc_core.contracts.schema import Schema
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .region import Region
-    from .strip import StripModel
+    from csfc_core.contracts.region import Region
 
 FloatArray = NDArray[np.float64]
 
@@ -60,11 +59,11 @@ class LoadContext:
 
 
 class SurfaceLoader(Plugin):
-    """Builds a :class:`~csfc_core.geometry.Surface` from the ``[surface]`` options."""
+    """Builds a :class:`~csfc_core.contracts.geometry.Surface` from the ``[surface]`` options."""
 
     @abstractmethod
     def load(self, options: dict[str, Any], context: LoadContext) -> Surface:
-        """Return the surface; raise :class:`~csfc_core.errors.InputError` on bad input."""
+        """Return the surface; raise :class:`~csfc_core.contracts.errors.InputError` on bad input."""
 
 
 # ------------------------------------------------------------------- cutters
@@ -108,6 +107,56 @@ class CutterModel(Plugin):
         unit tool axis (tip to spindle) for a CC point, normal and feed."""
 
 
+# -------------------------------------------------------------- strip model
+class StripModel(Protocol):
+    """What grids, paths and orientation ask of the machining strip of one job.
+
+    csfc builds one per job from the surface, the cutter model and the scallop
+    tolerance (:class:`csfc_core.stages.strip.ScallopStrip`); plugins see only
+    this protocol. Arguments are arrays that broadcast together; ``feed`` is a
+    3-D direction (projected onto the tangent plane), ``uv_a``/``uv_b`` are
+    ``(..., 2)`` parameter points. Lengths are mm, angles radians; widths are
+    NaN where no gouge-free pose exists.
+    """
+
+    surface: Surface
+    cutter: CutterModel
+    scallop: float
+
+    def orientation(self, u: Any, v: Any, feed: Any) -> tuple[FloatArray, FloatArray]:
+        """(lead, tilt) of the tool at CC points for feed directions."""
+
+    def pose(self, u: Any, v: Any, feed: Any) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(tips, axes, lead, tilt): CL points and unit tool axes at CC points."""
+
+    def min_lead(self, u: Any, v: Any) -> FloatArray:
+        """Smallest gouge-free lead at (u, v); NaN where none exists."""
+
+    def check_gouge_free(self, u: Any, v: Any) -> FloatArray:
+        """Raise InputError where the cutter must gouge; else return the leads."""
+
+    def gouge_free_radius(self, u: Any, v: Any) -> FloatArray:
+        """Largest cutter radius that fits the surface at (u, v)."""
+
+    def halfwidths(self, u: Any, v: Any, feed: Any) -> tuple[FloatArray, FloatArray]:
+        """Left and right strip widths of one pass."""
+
+    def width(self, u: Any, v: Any, feed: Any) -> FloatArray:
+        """Total strip width of one pass."""
+
+    def width_uv(self, u: Any, v: Any, du: Any, dv: Any) -> FloatArray:
+        """:meth:`width` for a feed given in parameter space, ``du Su + dv Sv``."""
+
+    def chord(self, uv_a: Any, uv_b: Any) -> FloatArray:
+        """Distance in space between two parameter points, ``|S(b) - S(a)|``."""
+
+    def spacing_limit(self, uv_a: Any, uv_b: Any) -> FloatArray:
+        """Largest allowed distance between the tracks through a and b (the paper's ``T(n, m)``)."""
+
+    def best_direction(self, u: Any, v: Any, samples: int = 72) -> tuple[FloatArray, FloatArray]:
+        """Unit feed giving the widest strip, and that width ``w_max``."""
+
+
 # --------------------------------------------------------------------- grids
 @dataclass
 class GridRequest:
@@ -115,7 +164,7 @@ class GridRequest:
 
     surface: Surface
     region: "Region"
-    strip: "StripModel"
+    strip: StripModel
     options: dict[str, Any]
     shape: tuple[int, int] | None = None
     progress: Progress = no_progress
@@ -138,7 +187,7 @@ class PathRequest:
     surface: Surface
     region: "Region"
     grid: Grid
-    strip: "StripModel"
+    strip: StripModel
     options: dict[str, Any]
     #: Largest allowed deviation of a straight segment from the surface (mm).
     chord_tolerance: float = 0.01
@@ -210,7 +259,7 @@ class Postprocessor(Plugin):
 
         Dialects that cannot be read back keep this default, which says so.
         """
-        from .errors import NotAvailableError
+        from csfc_core.contracts.errors import NotAvailableError
 
         raise NotAvailableError(f"the {self.name} postprocessor cannot read programs back", source=source)
 

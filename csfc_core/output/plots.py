@@ -11,12 +11,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .model import MoveKind
+from csfc_core.contracts.model import MoveKind
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .geometry import Surface
-    from .model import Grid, Toolpath
-    from .region import Region
+    from csfc_core.contracts.geometry import Surface
+    from csfc_core.contracts.model import Grid, Toolpath
+    from csfc_core.contracts.region import Region
 
 
 def _pyplot():

@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError, NotAvailableError
-from .registry import Registry
-from .schema import (
+from csfc_core.contracts.errors import InputError, NotAvailableError
+from csfc_core.contracts.registry import Registry
+from csfc_core.contracts.schema import (
     BOOLEAN,
     INTEGER,
     LOOP,

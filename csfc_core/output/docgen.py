@@ -1,12 +1,12 @@
 """Generate the reference pages of the docs from the code itself.
 
-``python -m csfc_core.docgen docs`` rewrites four pages of ``docs/``:
+``python -m csfc_core.output.docgen docs`` rewrites four pages of ``docs/``:
 
-* ``job-file.md``: every job-file key, from :data:`csfc_core.job.CORE_SECTIONS`
+* ``job-file.md``: every job-file key, from :data:`csfc_core.contracts.job.CORE_SECTIONS`
   and the option schemas of csfc's built-in plugins;
-* ``hooks.md``: every hook, from :mod:`csfc_core.hookspecs`;
+* ``hooks.md``: every hook, from :mod:`csfc_core.contracts.hookspecs`;
 * ``cli.md``: every command's help text, from the typer app of
-  :mod:`csfc_core.cli` (rendered by click at a fixed width);
+  :mod:`csfc_core.drivers.cli` (rendered by click at a fixed width);
 * ``plugin-reference.md``: every built-in plugin with its description,
   docstring and options.
 
@@ -17,10 +17,10 @@ declares, so the reference cannot drift.
 
 Examples
 --------
->>> from csfc_core.schema import LOOPS
+>>> from csfc_core.contracts.schema import LOOPS
 >>> type_name(LOOPS)
 'list of lists of lists of 2 numbers'
->>> plain_rst("Builds a :class:`~csfc_core.geometry.Surface` from ``[surface]``.")
+>>> plain_rst("Builds a :class:`~csfc_core.contracts.geometry.Surface` from ``[surface]``.")
 'Builds a `Surface` from `[surface]`.'
 """
 
@@ -32,11 +32,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from . import hookspecs
-from .interfaces import KINDS
-from .job import CORE_SECTIONS
-from .registry import Registration, Registry, default_registry
-from .schema import REQUIRED, ListOf, Option, Schema, ValueType
+from csfc_core.contracts import hookspecs
+from csfc_core.contracts.interfaces import KINDS
+from csfc_core.contracts.job import CORE_SECTIONS
+from csfc_core.contracts.registry import Registration, Registry, default_registry
+from csfc_core.contracts.schema import REQUIRED, ListOf, Option, Schema, ValueType
 
 #: The distribution whose plugins the reference documents.
 BUILTIN_PACKAGE = "csfc"
@@ -52,7 +52,7 @@ against the job file's folder. Unknown sections and keys are errors (with a
 did-you-mean hint); every error names the file, the field and the reason.
 Units are millimetres and degrees.
 
-This page is generated from the code (`python -m csfc_core.docgen docs`).
+This page is generated from the code (`python -m csfc_core.output.docgen docs`).
 """
 
 #: Section of the plugin reference for each kind, with the job key that selects it.
@@ -160,7 +160,7 @@ def job_reference(registry: Registry) -> str:
 def hook_reference() -> str:
     out = [
         "# Hook reference\n",
-        "Every hook csfc calls, generated from `csfc_core/hookspecs.py`. Implement a hook with",
+        "Every hook csfc calls, generated from `csfc_core/contracts/hookspecs.py`. Implement a hook with",
         "`@csfc_core.hookimpl` in the module your `csfc.plugins` entry point names; the",
         "[plugin guide](plugins.md) shows a whole package.\n",
     ]
@@ -178,7 +178,7 @@ def cli_reference() -> str:
     """Every command's ``--help``, rendered by click exactly as the terminal shows it."""
     import typer.main
 
-    from .cli import app
+    from csfc_core.drivers.cli import app
 
     command = typer.main.get_command(app)
     # typer 0.29 vendors click (typer._click); older versions use click itself.
@@ -187,7 +187,7 @@ def cli_reference() -> str:
     out = [
         "# CLI reference\n",
         "Every command of `csfc` with its `--help` text, generated from the typer app in",
-        "`csfc_core/cli.py`. Any command also takes `--debug` (a traceback instead of the",
+        "`csfc_core/drivers/cli.py`. Any command also takes `--debug` (a traceback instead of the",
         "one-line `error:` message). Exit codes: 0 success, 2 invalid input, 1 internal error.\n",
         "```text\n" + command.get_help(root).rstrip() + "\n```\n",
     ]
@@ -209,7 +209,7 @@ def plugin_reference(registry: Registry) -> str:
     out = [
         "# Built-in plugins\n",
         "Every plugin that csfc itself registers, generated from the registry",
-        "(`python -m csfc_core.docgen docs`). `csfc plugins` lists what is installed,",
+        "(`python -m csfc_core.output.docgen docs`). `csfc plugins` lists what is installed,",
         "third-party plugins included. The keys each plugin reads are also in the",
         "[job file reference](job-file.md).\n",
     ]
@@ -234,9 +234,33 @@ def plugin_reference(registry: Registry) -> str:
     return "\n".join(out)
 
 
+def pipeline_reference() -> str:
+    """The stage table of :mod:`csfc_core.drivers.pipeline` as a page."""
+    from csfc_core.drivers.pipeline import RUN_FILES, STAGES
+
+    out = [
+        "# The pipeline\n",
+        "A run goes through these stages in this order, generated from the stage table",
+        "`STAGES` in `csfc_core/drivers/pipeline.py`. `csfc run --until STAGE` stops after a stage",
+        "(and so does the `until` key of a sweep file); `csfc grid` is `--until grid`. Where a plugin",
+        "does a stage's work, the job-file key in the third column selects it and `csfc plugins`",
+        f"lists the installed ones. Every run also writes {', '.join(f'`{name}`' for name in RUN_FILES)}.\n",
+        "| # | stage | plugin kind (selected by) | what it does | report.json | files |",
+        "|---|---|---|---|---|---|",
+    ]
+    for number, row in enumerate(STAGES, 1):
+        kind = f"{row.kind} (`{row.selector}`)" if row.kind else f"- (`[{row.selector}]`)"
+        report = ", ".join(f"`{key}`" for key in row.report) or "-"
+        writes = ", ".join(f"`{name}`" for name in row.writes) or "-"
+        note = " Skipped with `--no-verify` or `[verify] enabled = false`." if row.wanted is not None else ""
+        out.append(f"| {number} | `{row.name}` | {kind} | {row.summary}{note} | {report} | {writes} |")
+    return "\n".join(out) + "\n"
+
+
 def pages(registry: Registry) -> dict[str, str]:
     """File name (inside docs/) -> generated text."""
     return {
+        "pipeline.md": pipeline_reference(),
         "job-file.md": job_reference(registry),
         "hooks.md": hook_reference(),
         "cli.md": cli_reference(),

@@ -54,7 +54,7 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from .model import MoveKind, Toolpath
+from csfc_core.contracts.model import MoveKind, Toolpath
 
 FloatArray = NDArray[np.float64]
 

@@ -18,10 +18,7 @@ from __future__ import annotations
 import base64
 import html
 import json
-from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .pipeline import RunResult
+from typing import Any, Iterable, Mapping, Sequence
 
 _STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 80em; padding: 0 1em; color: #222; }
@@ -169,15 +166,9 @@ def report_page(title: str, report: Mapping[str, Any], files: Mapping[str, bytes
     return html_page(title, parts)
 
 
-def run_report(result: "RunResult") -> str:
-    """``report.html`` of ``csfc run``: the report's tables, the machining-time estimate and the PNGs."""
-    report = dict(result.report)
-    job = result.setup.job
-    if "machining_time" not in report and result.path is not None and result.path.tips is not None:
-        from .timing_model import machining_time
-
-        report["machining_time"] = machining_time(result.path, job["post"])
-    return report_page(f"csfc run: {job.name}", report, result.outputs.files)
+def run_report(job_name: str, report: Mapping[str, Any], files: Mapping[str, bytes]) -> str:
+    """``report.html`` of ``csfc run``: the report's tables and the run's PNGs."""
+    return report_page(f"csfc run: {job_name}", report, files)
 
 
 def table_page(

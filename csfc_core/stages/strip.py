@@ -1,20 +1,20 @@
 """The machining strip of one surface, cutter and scallop tolerance (paper §2.4-2.5).
 
-:class:`StripModel` answers, at cutter-contact points ``S(u, v)`` and feed
+:class:`ScallopStrip` answers, at cutter-contact points ``S(u, v)`` and feed
 directions, the questions every grid and path is judged by: how the tool
-leans (:meth:`StripModel.orientation`), how wide a strip one pass machines
-(:meth:`StripModel.width`), which feed gives the widest strip
-(:meth:`StripModel.best_direction`) and how far apart two neighbouring tracks
-may be (:meth:`StripModel.spacing_limit`, the paper's ``T(n, m)``).
+leans (:meth:`ScallopStrip.orientation`), how wide a strip one pass machines
+(:meth:`ScallopStrip.width`), which feed gives the widest strip
+(:meth:`ScallopStrip.best_direction`) and how far apart two neighbouring tracks
+may be (:meth:`ScallopStrip.spacing_limit`, the paper's ``T(n, m)``).
 
-The physics is the cutter plugin's (:class:`~csfc_core.interfaces.CutterModel`);
+The physics is the cutter plugin's (:class:`~csfc_core.contracts.interfaces.CutterModel`);
 this module supplies the surface side: the local frame (``x_l`` = feed
 projected onto the tangent plane, ``z_l`` = normal, ``y_l = z_l x x_l``), the
 signed normal curvature across the feed (in ``y_l``; positive = concave) and
 the largest concave principal curvature ``k_max = max(k1, 0)`` that sets the
 gouge-free inclination ``lam_min = cutter.min_lead(k_max)`` (``asin(r k_max)``
 for a flat end). The lead is ``max(lead0, lam_min)`` unless it is fixed.
-Widths are arc lengths on the surface (see :mod:`csfc_cutters._common`).
+Widths are arc lengths on the surface, as the cutter plugins define them.
 Large batches are split into chunks run on ``CSFC_THREADS`` threads (default:
 every core); a surface that cannot be evaluated from several threads at once
 sets ``thread_safe = False``.
@@ -25,9 +25,10 @@ A plane and a flat-end cutter of radius 3 mm at 5 degrees lead: the strip is
 ``2 r sqrt(1 - s^2)`` with ``s = 1 - h / (r sin lam)``.
 
 >>> import numpy as np
->>> from csfc_core.geometry import Derivatives, Surface
->>> from csfc_cutters.flat import FlatCutter
->>> from csfc_core.model import Cutter
+>>> from csfc_core.contracts.geometry import Derivatives, Surface
+>>> from csfc_core.contracts.model import Cutter
+>>> from csfc_core.contracts.registry import default_registry
+>>> FlatCutter = default_registry().load("cutter", "flat")
 >>> class Plane(Surface):
 ...     domain = ((0.0, 100.0), (0.0, 100.0))
 ...     def derivatives(self, u, v, order=2):
@@ -36,7 +37,7 @@ A plane and a flat-end cutter of radius 3 mm at 5 degrees lead: the strip is
 ...         S = np.stack([u, v, o], -1)
 ...         Z = np.stack([o, o, o], -1)
 ...         return Derivatives(S, np.stack([l, o, o], -1), np.stack([o, l, o], -1), Z, Z, Z)
->>> strip = StripModel(Plane(), FlatCutter(Cutter("flat", 3.0)), 0.1, lead_deg=5.0)
+>>> strip = ScallopStrip(Plane(), FlatCutter(Cutter("flat", 3.0)), 0.1, lead_deg=5.0)
 >>> round(float(strip.width(50.0, 50.0, [1.0, 0.0, 0.0])), 3)
 4.719
 >>> feed, w = strip.best_direction(50.0, 50.0)
@@ -54,11 +55,11 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import InputError
-from .geometry import LocalGeometry, Surface
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.geometry import LocalGeometry, Surface
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .interfaces import CutterModel
+    from csfc_core.contracts.interfaces import CutterModel
 
 FloatArray = NDArray[np.float64]
 
@@ -120,7 +121,7 @@ def largest_curvature(g: LocalGeometry) -> FloatArray:
     return H + np.sqrt(np.maximum(H * H - K, 0.0))
 
 
-class StripModel:
+class ScallopStrip:
     """Scallop-driven machining strip for one surface, cutter and tolerance.
 
     Widths are NaN where no gouge-free pose exists; stages that plan or
@@ -176,7 +177,7 @@ class StripModel:
 
     def __repr__(self) -> str:
         return (
-            f"StripModel({type(self.cutter).__name__}(r={self.cutter.cutter.radius:g}), h={self.scallop:g}, "
+            f"ScallopStrip({type(self.cutter).__name__}(r={self.cutter.cutter.radius:g}), h={self.scallop:g}, "
             f"lead={math.degrees(self.lead0_rad):g} deg{' fixed' if self.fixed_lead else ''}, "
             f"tilt={math.degrees(self.tilt_rad):g} deg)"
         )

@@ -11,13 +11,16 @@ says how many segments still exceed it.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .interfaces import Kinematics
-from .model import MoveKind, Toolpath
+from csfc_core.contracts.interfaces import Kinematics
+from csfc_core.contracts.model import MoveKind, Toolpath
+
+if TYPE_CHECKING:  # pragma: no cover
+    from csfc_core.stages.orientation import Orienter
 
 FloatArray = NDArray[np.float64]
 
@@ -69,7 +72,7 @@ def _unit(v: FloatArray) -> FloatArray:
     return v / np.where(n > 0, n, 1.0)
 
 
-def _midpoints(path: Toolpath, seg: NDArray[np.int_], orienter: Any) -> dict[str, FloatArray]:
+def _midpoints(path: Toolpath, seg: NDArray[np.int_], orienter: "Orienter") -> dict[str, FloatArray]:
     """New rows between points ``seg`` and ``seg + 1``: on the surface where both ends are."""
     a, b = seg, seg + 1
     uv = 0.5 * (path.uv[a] + path.uv[b])
@@ -82,8 +85,10 @@ def _midpoints(path: Toolpath, seg: NDArray[np.int_], orienter: Any) -> dict[str
     tilt = 0.5 * (path.tilt_rad[a] + path.tilt_rad[b])
     on = np.all(np.isfinite(uv), axis=1)
     if np.any(on):
-        S, n, f, t, ax, ld, tl = orienter.pose(uv[on], feed[on])
-        points[on], normals[on], feed[on], tips[on], axes[on], lead[on], tilt[on] = S, n, f, t, ax, ld, tl
+        p = orienter.pose(uv[on], feed[on])
+        points[on], normals[on], feed[on], tips[on], axes[on], lead[on], tilt[on] = (
+            p.points, p.normals, p.feed, p.tips, p.axes, p.lead, p.tilt
+        )
     return {
         "uv": uv, "points": points, "normals": normals, "feed": feed, "tips": tips,
         "axes": axes, "lead_rad": lead, "tilt_rad": tilt, "kinds": path.kinds[b],
@@ -103,7 +108,7 @@ def _insert_after(path: Toolpath, seg: NDArray[np.int_], rows: dict[str, FloatAr
 
 
 def limit_kinematic_error(
-    path: Toolpath, kin: Kinematics, orienter: Any, tolerance: float, *, max_levels: int = 10, samples: int = 12
+    path: Toolpath, kin: Kinematics, orienter: "Orienter", tolerance: float, *, max_levels: int = 10, samples: int = 12
 ) -> tuple[Toolpath, FloatArray, dict[str, Any]]:
     """Insert points until joint interpolation stays within ``tolerance`` (mm).
 

@@ -21,17 +21,16 @@ that gouges is re-tilted (the lead raised step by step); if no lead up to
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from .errors import InputError
-from .geometry import Surface
-from .interfaces import CutterModel
-from .model import Cutter, MoveKind, Toolpath
-from .region import Region
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.geometry import Surface
+from csfc_core.contracts.interfaces import CutterModel, StripModel
+from csfc_core.contracts.model import Cutter, MoveKind, Poses, Toolpath
+from csfc_core.contracts.region import Region
 
 FloatArray = NDArray[np.float64]
 
@@ -57,7 +56,7 @@ def _angle(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 class Orienter:
-    """Orients CC points of one job: ``pose(uv, feed)`` -> points, normals, feed, tips, axes, lead, tilt.
+    """Orients CC points of one job: ``pose(uv, feed)`` -> :class:`~csfc_core.contracts.model.Poses`.
 
     With the gouge check on, every pose is checked against surface samples
     near it and re-tilted (lead raised by ``retilt_step``) until it is clear.
@@ -66,7 +65,7 @@ class Orienter:
     def __init__(
         self,
         surface: Surface,
-        strip: Any,
+        strip: StripModel,
         cutter: CutterModel,
         options: OrientOptions,
         source: str = "job",
@@ -81,7 +80,7 @@ class Orienter:
             self._tree = cKDTree(self._samples)
             self._tool_points = self._bottom_points(cutter.cutter)
 
-    def _raw_pose(self, uv: FloatArray, feed: FloatArray, extra_lead: FloatArray | None = None):
+    def _raw_pose(self, uv: FloatArray, feed: FloatArray, extra_lead: FloatArray | None = None) -> Poses:
         u, v = uv[:, 0], uv[:, 1]
         d = self.surface.derivatives(u, v, order=1)
         normal = _unit(np.cross(d.Su, d.Sv))
@@ -92,20 +91,20 @@ class Orienter:
         if extra_lead is not None:
             lead = lead + extra_lead
         tips, axes = self.cutter.tool_pose(d.S, normal, feed, lead, tilt)
-        return d.S, normal, feed, tips, axes, lead, tilt
+        return Poses(d.S, normal, feed, tips, axes, lead, tilt)
 
-    def pose(self, uv: FloatArray, feed: FloatArray):
+    def pose(self, uv: FloatArray, feed: FloatArray) -> Poses:
         """Gouge-free orientation of CC points ``uv`` (N, 2) with 3-D feed directions (N, 3)."""
-        out = list(self._raw_pose(uv, feed))
+        out = self._raw_pose(uv, feed)
         if self._tree is None or len(uv) == 0:
-            return tuple(out)
+            return out
         opts = self.options
-        bad = np.flatnonzero(self.gouge_depth(out[3], out[4]) > opts.gouge_tolerance_mm)
+        bad = np.flatnonzero(self.gouge_depth(out.tips, out.axes) > opts.gouge_tolerance_mm)
         self.retilted += len(bad)
         extra = np.zeros(len(uv))
         step, limit = np.radians(opts.retilt_step_deg), np.radians(opts.max_lead_deg)
         while len(bad):
-            too_far = bad[out[5][bad] + step > limit]
+            too_far = bad[out.lead[bad] + step > limit]
             if len(too_far):
                 u, v = uv[too_far[0]]
                 r = self.cutter.cutter.radius
@@ -116,11 +115,9 @@ class Orienter:
                     field="cutter.radius",
                 )
             extra[bad] += step
-            fixed = self._raw_pose(uv[bad], feed[bad], extra_lead=extra[bad])
-            for column, value in zip(out, fixed):
-                column[bad] = value
-            bad = bad[self.gouge_depth(out[3][bad], out[4][bad]) > opts.gouge_tolerance_mm]
-        return tuple(out)
+            out.assign(bad, self._raw_pose(uv[bad], feed[bad], extra_lead=extra[bad]))
+            bad = bad[self.gouge_depth(out.tips[bad], out.axes[bad]) > opts.gouge_tolerance_mm]
+        return out
 
     def gouge_depth(self, tips: FloatArray, axes: FloatArray) -> FloatArray:
         """Deepest penetration of the tool's lower surface into the design surface at each pose (mm).
@@ -183,7 +180,7 @@ def orient_path(
     path: Toolpath,
     surface: Surface,
     region: Region,
-    strip: Any,
+    strip: StripModel,
     cutter: CutterModel,
     options: OrientOptions = OrientOptions(),
     source: str = "job",
@@ -197,10 +194,10 @@ def orient_path(
     strip.check_gouge_free(path.uv[on, 0], path.uv[on, 1])
     path, poses = _smooth(path, orienter)
     on = np.all(np.isfinite(path.uv), axis=1)
-    _, _, _, T, A, L, W = poses
-    _orient_air_moves(path, on, T, A)
-    out = path.with_orientation(A, T, L, W)
-    out.info = {**path.info, "retilted_poses": int(np.count_nonzero(L[on] > _planned_lead(orienter, path, on) + 1e-9))}
+    _orient_air_moves(path, on, poses.tips, poses.axes)
+    out = path.with_orientation(poses.tips, poses.axes, poses.lead, poses.tilt)
+    planned = _planned_lead(orienter, path, on)
+    out.info = {**path.info, "retilted_poses": int(np.count_nonzero(poses.lead[on] > planned + 1e-9))}
     return out
 
 
@@ -213,20 +210,20 @@ def _planned_lead(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_]) -> 
 PIVOT_TURN_DEG = 20.0
 
 
-def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpath, list[FloatArray]]:
+def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpath, Poses]:
     """Insert CC points where consecutive axes differ by more than the allowed step,
     and where the tool gouges halfway between two poses (tip moving straight, axis
     turning uniformly, as a tool-centre-point controller moves it).
 
-    Returns the path and its poses (points, normals, feed, tips, axes, lead, tilt;
-    NaN rows in the air); only inserted points are oriented again in later passes.
+    Returns the path and its poses (NaN rows in the air); only inserted points
+    are oriented again in later passes.
     """
     step = np.radians(orienter.options.max_axis_step_deg)
     on = np.all(np.isfinite(path.uv), axis=1)
-    poses = _poses(orienter, path, on, [None] * 7, np.flatnonzero(on))
+    poses = _poses(orienter, path, Poses.empty(len(path)), np.flatnonzero(on))
     added_total = 0
     for level in range(passes + 1):
-        T, A = poses[3], poses[4]
+        T, A = poses.tips, poses.axes
         k = np.arange(1, len(path))
         feed_seg = on[k] & on[k - 1] & (path.kinds[k] == MoveKind.FEED)
         ang = np.zeros(len(path) - 1)
@@ -249,21 +246,15 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
         path, source_row = _insert(path, splits, orienter.surface, pivot)
         added_total += int(np.count_nonzero(source_row < 0))
         on = np.all(np.isfinite(path.uv), axis=1)
-        kept = [np.where((source_row >= 0)[:, None] if c.ndim == 2 else source_row >= 0,
-                         c[np.maximum(source_row, 0)], np.nan) for c in poses]
-        poses = _poses(orienter, path, on, kept, np.flatnonzero(on & (source_row < 0)))
+        poses = _poses(orienter, path, poses.gather(source_row), np.flatnonzero(on & (source_row < 0)))
     path.info = {**path.info, "orientation_points_added": added_total}
     return path, poses
 
 
-def _poses(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_], poses: list, rows: NDArray[np.int_]) -> list:
-    """Fill the pose columns of ``rows`` (full-length arrays, NaN where not on the surface)."""
-    n = len(path)
-    shapes = [3, 3, 3, 3, 3, 0, 0]
-    poses = [np.full((n, w) if w else n, np.nan) if c is None else c for c, w in zip(poses, shapes)]
+def _poses(orienter: Orienter, path: Toolpath, poses: Poses, rows: NDArray[np.int_]) -> Poses:
+    """Orient the points ``rows`` of ``path`` into ``poses`` (in place) and return it."""
     if len(rows):
-        for column, value in zip(poses, orienter.pose(path.uv[rows], path.feed[rows])):
-            column[rows] = value
+        poses.assign(rows, orienter.pose(path.uv[rows], path.feed[rows]))
     return poses
 
 

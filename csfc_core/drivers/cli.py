@@ -17,9 +17,9 @@ from typing import Iterator, Optional
 import typer
 from rich.console import Console
 
-from . import __version__
-from .errors import CsfcError, InputError
-from .interfaces import Progress
+from csfc_core import __version__
+from csfc_core.contracts.errors import CsfcError, InputError
+from csfc_core.contracts.interfaces import Progress
 
 # typer ships (or depends on) click; take its exception classes from typer
 # itself so either layout works.
@@ -44,7 +44,7 @@ stderr = Console(stderr=True, highlight=False, soft_wrap=True)
 # --------------------------------------------------------------------- helpers
 def _registry():
     """The plugin registry; skipped plugins become one ``warning:`` line each."""
-    from .registry import PluginLoadWarning, default_registry
+    from csfc_core.contracts.registry import PluginLoadWarning, default_registry
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PluginLoadWarning)
@@ -75,7 +75,7 @@ def _job_file(job: str) -> Iterator[Path]:
 
 
 def _load(job_path: Path):
-    from .job import load_job
+    from csfc_core.contracts.job import load_job
 
     return load_job(job_path, _registry())
 
@@ -99,11 +99,14 @@ def progress_bar() -> Iterator[Progress]:
         yield update
 
 
-class Stage(str, Enum):
-    grid = "grid"
-    path = "path"
-    orient = "orient"
-    post = "post"
+def _stage_enum() -> type[Enum]:
+    """The ``--until`` choices: the stage table's names, in order."""
+    from csfc_core.drivers.pipeline import stage_names
+
+    return Enum("Stage", {name: name for name in stage_names()}, type=str)
+
+
+Stage = _stage_enum()
 
 
 # -------------------------------------------------------------------- commands
@@ -127,8 +130,8 @@ def run(
     until: Optional[Stage] = typer.Option(None, "--until", help="Stop after this stage."),
     no_verify: bool = typer.Option(False, "--no-verify", help="Skip virtual machining of the result."),
 ) -> None:
-    """Run a job: grid, path, orientation, programs, verification."""
-    from .pipeline import run_job
+    """Run a job through the stages: surface, region, strip, grid, path, orient, kinematics, post, verify."""
+    from csfc_core.drivers.pipeline import run_job
 
     with _job_file(job) as path:
         loaded = _load(path)
@@ -144,7 +147,7 @@ def grid(
     out: Path = typer.Option(..., "--out", help="Folder for grid.npz, grid.png and report.json."),
 ) -> None:
     """Make only the grid of a job (same as ``run --until grid``)."""
-    run(job=job, out=out, until=Stage.grid, no_verify=True)
+    run(job=job, out=out, until=Stage["grid"], no_verify=True)
 
 
 def _summarise(result, written: list[Path]) -> None:
@@ -190,7 +193,7 @@ def compare(
     processes: Optional[int] = typer.Option(None, "--processes", min=1, help="Parallel processes."),
 ) -> None:
     """Run a matrix of grid generators x path strategies, every cell verified; tabulate (Table 1)."""
-    from . import compare as compare_mod
+    from csfc_core.drivers import compare as compare_mod
 
     def names(text: Optional[str]) -> Optional[list[str]]:
         return [n.strip() for n in text.split(",") if n.strip()] or None if text else None
@@ -219,7 +222,7 @@ def sweep(
     processes: Optional[int] = typer.Option(None, "--processes", min=1, help="Local worker processes."),
 ) -> None:
     """Run a job over the cartesian product of parameter lists (tolerances, cutters, strategies...)."""
-    from .sweep import load_sweep, run_sweep
+    from csfc_core.drivers.sweep import load_sweep, run_sweep
 
     spec = load_sweep(file, _registry())
     rows = run_sweep(spec, out, dask=dask, processes=processes, console=stdout)
@@ -235,8 +238,8 @@ def verify(
     out: Optional[Path] = typer.Option(None, "--out", help="Write verify.json and scallop.png into this folder."),
 ) -> None:
     """Machine a CL path virtually and report scallops, gouges and uncut area."""
-    from .output import OutputSet
-    from .pipeline import prepare, verify_toolpath
+    from csfc_core.output.files import OutputSet
+    from csfc_core.drivers.steps import prepare, verify_toolpath
 
     try:
         data = cl.read_bytes()
@@ -305,7 +308,7 @@ def example(
     if out is None:
         sys.stdout.write(ex.text)
         return
-    from .output import OutputSet
+    from csfc_core.output.files import OutputSet
 
     files = OutputSet()
     files.add(f"{ex.name}.toml", ex.text)

@@ -14,9 +14,9 @@ from typing import Any, Iterable
 
 import pluggy
 
-from . import hookspecs
-from .errors import NotAvailableError, PluginConflictError
-from .interfaces import KINDS
+from csfc_core.contracts import hookspecs
+from csfc_core.contracts.errors import NotAvailableError, PluginConflictError
+from csfc_core.contracts.interfaces import KINDS
 
 ENTRY_POINT_GROUP = "csfc.plugins"
 
@@ -67,7 +67,7 @@ class KindRegistry:
 
     Examples
     --------
-    >>> from csfc_core.interfaces import ExampleJob
+    >>> from csfc_core.contracts.interfaces import ExampleJob
     >>> r = KindRegistry("example", package="demo")
     >>> r.add(ExampleJob("tiny", "A tiny job.", "[surface]\\n"))
     >>> [e.name for e in r.registrations]

@@ -23,13 +23,13 @@ Examples
 A plane with a constant strip: the bound is area / w.
 
 >>> import numpy as np
->>> from csfc_core.region import Region
+>>> from csfc_core.contracts.region import Region
 >>> class FakeStrip:
 ...     class surface:
 ...         domain = ((0.0, 1.0), (0.0, 1.0))
 ...         @staticmethod
 ...         def derivatives(u, v, order=1):
-...             from csfc_core.geometry import Derivatives
+...             from csfc_core.contracts.geometry import Derivatives
 ...             u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
 ...             o, l = np.zeros_like(u), np.ones_like(u)
 ...             return Derivatives(np.stack([u, v, o], -1), np.stack([10 * l, o, o], -1), np.stack([o, 10 * l, o], -1))
@@ -48,11 +48,11 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from .errors import InputError
-from .region import Region
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.region import Region
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .strip import StripModel
+    from csfc_core.contracts.interfaces import StripModel
 
 FloatArray = NDArray[np.float64]
 

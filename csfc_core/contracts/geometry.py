@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .region import Region
+    from csfc_core.contracts.region import Region
 
 FloatArray = NDArray[np.float64]
 

@@ -9,9 +9,9 @@ covers periodic splines). Annotation and other entities (TEXT, DIMENSION,
 POINT, HATCH, INSERT...) are ignored; LINE and ARC entities are rejected
 because a boundary drawn from separate pieces is not a loop.
 
-Every problem is an :class:`~csfc_core.errors.InputError` that names the file
+Every problem is an :class:`~csfc_core.contracts.errors.InputError` that names the file
 and the entity handle, e.g. ``boundary.dxf: entity #2F: polyline is not
-closed``. Each loop goes through :class:`~csfc_core.region.Region`'s checks
+closed``. Each loop goes through :class:`~csfc_core.contracts.region.Region`'s checks
 (self-intersection, parametric domain) under its entity name, so inline
 ``[region] outer/holes`` loops and DXF loops are judged alike.
 
@@ -39,8 +39,8 @@ import numpy as np
 from numpy.typing import NDArray
 from shapely.geometry import LinearRing, Polygon
 
-from .errors import InputError
-from .region import Region
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.region import Region
 
 FloatArray = NDArray[np.float64]
 

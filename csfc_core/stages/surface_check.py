@@ -9,7 +9,7 @@ boundary loop) and names the first bad sample in the error.
 Examples
 --------
 >>> import numpy as np
->>> from csfc_core.geometry import Derivatives, Surface
+>>> from csfc_core.contracts.geometry import Derivatives, Surface
 >>> class Cone(Surface):  # apex at u = 0, where Sv = 0
 ...     domain = ((0.0, 1.0), (0.0, 6.0))
 ...     def derivatives(self, u, v, order=2):
@@ -21,7 +21,7 @@ Examples
 >>> check_surface(Cone(), None, source="job.toml")
 Traceback (most recent call last):
 ...
-csfc_core.errors.InputError: job.toml: surface: normal vanishes (Su x Sv = 0) at u=0, v=0 (and 128 other samples)
+csfc_core.contracts.errors.InputError: job.toml: surface: normal vanishes (Su x Sv = 0) at u=0, v=0 (and 128 other samples)
 """
 
 from __future__ import annotations
@@ -29,9 +29,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import InputError
-from .geometry import Derivatives, Surface, singular_mask
-from .region import Region
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.geometry import Derivatives, Surface, singular_mask
+from csfc_core.contracts.region import Region
 
 FloatArray = NDArray[np.float64]
 

@@ -6,7 +6,7 @@ A plugin is a module named by an entry point in the ``csfc.plugins`` group::
     my_paths = "my_package.plugin"
 
 and implements any of the hooks below with :data:`hookimpl`. Each hook is
-handed a typed :class:`~csfc_core.registry.KindRegistry` and adds objects to
+handed a typed :class:`~csfc_core.contracts.registry.KindRegistry` and adds objects to
 it, either the class itself or a lazy ``"module:attribute"`` reference (so
 ``csfc plugins`` never imports heavy dependencies)::
 
@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import pluggy
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .registry import KindRegistry
+    from csfc_core.contracts.registry import KindRegistry
 
 PROJECT = "csfc"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -37,16 +37,16 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 
 @hookspec
 def csfc_register_surfaces(registry: "KindRegistry") -> None:
-    """Register surface loaders (:class:`~csfc_core.interfaces.SurfaceLoader`).
+    """Register surface loaders (:class:`~csfc_core.contracts.interfaces.SurfaceLoader`).
 
     A surface loader turns the ``[surface]`` section of a job (selected by its
-    ``kind`` key) into a :class:`~csfc_core.geometry.Surface`.
+    ``kind`` key) into a :class:`~csfc_core.contracts.geometry.Surface`.
     """
 
 
 @hookspec
 def csfc_register_cutters(registry: "KindRegistry") -> None:
-    """Register cutter models (:class:`~csfc_core.interfaces.CutterModel`).
+    """Register cutter models (:class:`~csfc_core.contracts.interfaces.CutterModel`).
 
     A cutter model (selected by ``[cutter] kind``) gives the machining-strip
     width, the gouge-free inclination and the CL point for its tool shape.
@@ -55,7 +55,7 @@ def csfc_register_cutters(registry: "KindRegistry") -> None:
 
 @hookspec
 def csfc_register_grids(registry: "KindRegistry") -> None:
-    """Register grid generators (:class:`~csfc_core.interfaces.GridGenerator`).
+    """Register grid generators (:class:`~csfc_core.contracts.interfaces.GridGenerator`).
 
     Selected by ``[grid] generator``; makes the curvilinear grid of CC points.
     """
@@ -63,7 +63,7 @@ def csfc_register_grids(registry: "KindRegistry") -> None:
 
 @hookspec
 def csfc_register_paths(registry: "KindRegistry") -> None:
-    """Register path strategies (:class:`~csfc_core.interfaces.PathStrategy`).
+    """Register path strategies (:class:`~csfc_core.contracts.interfaces.PathStrategy`).
 
     Selected by ``[path] strategy``; orders a grid's CC points into a tool path.
     """
@@ -71,7 +71,7 @@ def csfc_register_paths(registry: "KindRegistry") -> None:
 
 @hookspec
 def csfc_register_machines(registry: "KindRegistry") -> None:
-    """Register machine models (:class:`~csfc_core.interfaces.MachineModel`).
+    """Register machine models (:class:`~csfc_core.contracts.interfaces.MachineModel`).
 
     Selected by ``[machine] model``; provides inverse and forward kinematics.
     """
@@ -79,7 +79,7 @@ def csfc_register_machines(registry: "KindRegistry") -> None:
 
 @hookspec
 def csfc_register_posts(registry: "KindRegistry") -> None:
-    """Register postprocessors (:class:`~csfc_core.interfaces.Postprocessor`).
+    """Register postprocessors (:class:`~csfc_core.contracts.interfaces.Postprocessor`).
 
     Selected by the names in ``[post] formats``; writes one program each.
     """
@@ -87,7 +87,7 @@ def csfc_register_posts(registry: "KindRegistry") -> None:
 
 @hookspec
 def csfc_register_verifiers(registry: "KindRegistry") -> None:
-    """Register verifiers (:class:`~csfc_core.interfaces.Verifier`).
+    """Register verifiers (:class:`~csfc_core.contracts.interfaces.Verifier`).
 
     Verifiers machine the CL path virtually and report scallops and gouges.
     """
@@ -95,7 +95,7 @@ def csfc_register_verifiers(registry: "KindRegistry") -> None:
 
 @hookspec
 def csfc_register_examples(registry: "KindRegistry") -> None:
-    """Register example jobs (:class:`~csfc_core.interfaces.ExampleJob` instances).
+    """Register example jobs (:class:`~csfc_core.contracts.interfaces.ExampleJob` instances).
 
     Listed by ``csfc example`` and used by ``csfc compare`` without a job.
     """

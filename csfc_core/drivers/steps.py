@@ -1,0 +1,321 @@
+"""The work of each stage: read the job, ask the plugin or stage module, record the result.
+
+Every ``*_stage(state)`` function is one row of the stage table
+(:data:`csfc_core.drivers.pipeline.STAGES`). The ``build_*``/``make_*``
+helpers do the same work without a :class:`RunState`, for ``csfc compare``,
+``csfc verify``, benchmarks and tests.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.geometry import Surface
+from csfc_core.contracts.interfaces import (
+    CutterModel,
+    GridRequest,
+    Kinematics,
+    LoadContext,
+    PathRequest,
+    PostRequest,
+    Progress,
+    VerifyRequest,
+    no_progress,
+)
+from csfc_core.contracts.job import Job
+from csfc_core.contracts.model import Grid, MoveKind, Toolpath
+from csfc_core.contracts.region import Region
+from csfc_core.contracts.registry import Registry
+from csfc_core.drivers.run_state import RunState, Setup
+from csfc_core.output.files import npz_bytes
+
+
+# ------------------------------------------------------------------ builders
+def build_surface(job: Job, registry: Registry) -> Surface:
+    loader = registry.load("surface", job.plugin_name("surface"))()
+    context = LoadContext(source=job.source, base_dir=job.base_dir)
+    return loader.load(job.plugin_options("surface"), context)
+
+
+def build_region(job: Job, surface: Surface) -> Region:
+    """The region of the job: inline loops, a DXF file, the CAD face's trims, or the domain."""
+    section = job["region"]
+    if section["dxf"] is not None:
+        from csfc_core.stages.region_dxf import load_dxf_region
+
+        return load_dxf_region(section["dxf"], domain=surface.domain, source=job.source)
+    if section["outer"] is not None or section["holes"]:
+        (u0, u1), (v0, v1) = surface.domain
+        outer = section["outer"] or [[u0, v0], [u1, v0], [u1, v1], [u0, v1]]
+        return Region(outer, section["holes"], domain=surface.domain, source=job.source, field="region")
+    if surface.trim_region is not None:
+        return surface.trim_region
+    return Region.whole_domain(surface.domain)
+
+
+def build_cutter(job: Job, registry: Registry) -> CutterModel:
+    cls = registry.load("cutter", job.plugin_name("cutter"))
+    return cls.from_options(dict(job.plugin_options("cutter")))
+
+
+def build_strip(job: Job, surface: Surface, cutter: CutterModel):
+    """The job's strip model (:class:`~csfc_core.stages.strip.ScallopStrip`)."""
+    from csfc_core.stages.strip import ScallopStrip
+
+    o = job["orientation"]
+    return ScallopStrip(
+        surface, cutter, job.scallop, lead_deg=o["lead"], tilt_deg=o["tilt"], fixed_lead=o["fixed_lead"], source=job.source
+    )
+
+
+def prepare(job: Job, registry: Registry) -> Setup:
+    """Build and check surface, region, cutter and strip model (no files written)."""
+    state = RunState(job, registry)
+    for stage in (surface_stage, region_stage, strip_stage):
+        stage(state)
+    return state.setup
+
+
+def make_grid(setup: Setup, registry: Registry, progress: Progress = no_progress) -> Grid:
+    job = setup.job
+    generator = registry.load("grid", job.plugin_name("grid"))()
+    shape = job["grid"]["shape"]
+    options = dict(job.plugin_options("grid"))
+    if job["region"]["corners"] is not None:
+        options.setdefault("corners", job["region"]["corners"])
+    request = GridRequest(
+        surface=setup.surface,
+        region=setup.region,
+        strip=setup.strip,
+        options=options,
+        shape=tuple(shape) if shape is not None else None,
+        progress=progress,
+        source=job.source,
+    )
+    return generator.generate(request)
+
+
+def make_path(setup: Setup, grid: Grid, registry: Registry, progress: Progress = no_progress) -> Toolpath:
+    job = setup.job
+    strategy = registry.load("path", job.plugin_name("path"))()
+    request = PathRequest(
+        surface=setup.surface,
+        region=setup.region,
+        grid=grid,
+        strip=setup.strip,
+        options=job.plugin_options("path"),
+        chord_tolerance=job.chord_tolerance,
+        progress=progress,
+        source=job.source,
+    )
+    return strategy.plan(request)
+
+
+def build_kinematics(setup: Setup, registry: Registry) -> Kinematics:
+    """The job's machine (``[machine] model``)."""
+    job = setup.job
+    options = dict(job.plugin_options("machine"))
+    if "tool_length" in options and "tool_length" not in job.raw.get("machine", {}):
+        options["tool_length"] = setup.cutter.cutter.length  # head chains pivot about the spindle
+    model = registry.load("machine", job.plugin_name("machine"))()
+    return model.build(options, LoadContext(source=job.source, base_dir=job.base_dir, section="machine"))
+
+
+def _verify_options(job: Job) -> dict[str, Any]:
+    """The verifier's options; straight moves may cut below a curved surface by up to the
+    chord tolerance by design, so that is the default gouge tolerance."""
+    options = dict(job.plugin_options("verify"))
+    if "gouge_tolerance" in options and "gouge_tolerance" not in job.raw.get("verify", {}):
+        options["gouge_tolerance"] = job.chord_tolerance
+    return options
+
+
+def verify_toolpath(
+    setup: Setup, toolpath: Toolpath, registry: Registry, progress: Progress = no_progress
+) -> tuple[dict[str, Any], bytes | None]:
+    """Virtual machining of a CL path with the job's verifier (``[verify] verifier``):
+    the report and, when the verifier draws one, the scallop map PNG."""
+    job = setup.job
+    verifier = registry.load("verifier", job.plugin_name("verify"))()
+    request = VerifyRequest(
+        surface=setup.surface,
+        region=setup.region,
+        cutter=setup.cutter.cutter,
+        toolpath=toolpath,
+        scallop=job.scallop,
+        options=_verify_options(job),
+        progress=progress,
+    )
+    try:
+        report = verifier.verify(request)
+    except InputError as exc:
+        raise exc.located(source=job.source) from None
+    picture = getattr(verifier, "scallop_png", None)
+    png = picture() if callable(picture) else None
+    return {"verifier": job.plugin_name("verify"), "status": "done", **report}, png
+
+
+# -------------------------------------------------------------------- stages
+def surface_stage(state: RunState) -> None:
+    state.surface = build_surface(state.job, state.registry)
+
+
+def region_stage(state: RunState) -> None:
+    """The region, and a check that the surface is regular and finite over it."""
+    from csfc_core.stages.surface_check import check_surface
+
+    state.region = build_region(state.job, state.surface)
+    check_surface(state.surface, state.region, source=state.job.source)
+
+
+def strip_stage(state: RunState) -> None:
+    state.cutter = build_cutter(state.job, state.registry)
+    state.strip = build_strip(state.job, state.surface, state.cutter)
+
+
+def grid_stage(state: RunState) -> None:
+    state.grid = make_grid(state.setup, state.registry, state.progress)
+    record_grid(state)
+
+
+def record_grid(state: RunState) -> None:
+    """grid.npz, grid.png and the grid's report section (also for a grid made once for many runs)."""
+    job, grid = state.job, state.grid
+    state.outputs.add("grid.npz", npz_bytes(U=grid.U, V=grid.V, mask=grid.active))
+    state.report["grid"] = {"generator": job.plugin_name("grid"), **grid.info.get("report", {})}
+    if state.plots:
+        from csfc_core.output import plots
+
+        title = f"{job.name}: {job.plugin_name('grid')} grid"
+        state.outputs.add("grid.png", plots.grid_png(state.surface, state.region, grid, title=title))
+
+
+def path_stage(state: RunState) -> None:
+    job = state.job
+    path = state.path = make_path(state.setup, state.grid, state.registry, state.progress)
+    state.outputs.add("toolpath.csv", toolpath_csv(path))
+    state.report["path"] = {
+        "strategy": job.plugin_name("path"),
+        **path.metrics(),
+        **{k: v for k, v in path.info.items() if isinstance(v, (int, float, str, bool))},
+    }
+    if state.plots:
+        from csfc_core.output import plots
+
+        title = f"{job.name}: {job.plugin_name('grid')} + {job.plugin_name('path')}"
+        state.outputs.add("toolpath.png", plots.path_png(state.surface, state.region, path, title=title))
+
+
+def orient_stage(state: RunState) -> None:
+    """Lead and tilt per point, smooth axis changes at turns, the global gouge check."""
+    from csfc_core.stages.orientation import Orienter, OrientOptions, orient_path
+
+    job = state.job
+    o = job["orientation"]
+    options = OrientOptions(
+        max_axis_step_deg=o["max_axis_step"],
+        gouge_check=o["gouge_check"],
+        gouge_tolerance_mm=job.gouge_tolerance,
+        max_lead_deg=o["max_lead"],
+    )
+    try:
+        state.orienter = Orienter(state.surface, state.strip, state.cutter, options, job.source, state.region)
+        oriented = orient_path(
+            state.path, state.surface, state.region, state.strip, state.cutter, options,
+            source=job.source, orienter=state.orienter,
+        )
+    except InputError as exc:
+        raise exc.located(source=job.source) from None
+    state.path = oriented
+    state.report["orientation"] = {
+        "orientation_points_added": int(oriented.info.get("orientation_points_added", 0)),
+        "retilted_poses": int(oriented.info.get("retilted_poses", 0)),
+    }
+    _describe_cl_path(state)
+
+
+def kinematics_stage(state: RunState) -> None:
+    """The job's machine, and points added where joint interpolation leaves the tolerance."""
+    from csfc_core.stages.kinematic_error import limit_kinematic_error
+
+    job = state.job
+    try:
+        kin = state.kinematics = build_kinematics(state.setup, state.registry)
+        state.path, state.joints, kin_report = limit_kinematic_error(
+            state.path, kin, state.orienter, job.kinematic_tolerance
+        )
+    except InputError as exc:
+        raise exc.located(source=job.source) from None
+    state.report["kinematics"] = {"machine": kin.machine.name, "chain": kin.machine.chain, **kin_report}
+    _describe_cl_path(state)
+
+
+def _describe_cl_path(state: RunState) -> None:
+    """Lead, tilt and axis-step statistics, CL metrics and machining time of the CL path as it stands."""
+    from csfc_core.stages.machining_time import machining_time
+
+    path = state.path
+    on = np.isfinite(path.lead_rad)
+    steps = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", path.axes[:-1], path.axes[1:]), -1, 1)))
+    feed = path.kinds[1:] == MoveKind.FEED
+    state.report["orientation"].update(
+        lead_deg=_stats(np.degrees(path.lead_rad[on])),
+        tilt_deg=_stats(np.degrees(path.tilt_rad[on])),
+        max_axis_step_deg=float(steps[feed].max(initial=0.0)),
+    )
+    state.report["cl_path"] = path.metrics()
+    state.report["machining_time"] = machining_time(path, state.job["post"])
+
+
+def _stats(x: np.ndarray) -> dict[str, float]:
+    if x.size == 0:
+        return {}
+    return {"min": float(x.min()), "mean": float(x.mean()), "max": float(x.max())}
+
+
+def post_stage(state: RunState) -> None:
+    """``toolpath.cl`` (APT CLDATA, always) and one program per ``[post] formats`` entry."""
+    job = state.job
+    request = PostRequest(
+        toolpath=state.path, cutter=state.cutter.cutter, kinematics=state.kinematics, post=job["post"], job_name=job.name
+    )
+    formats = ["apt-cl"] + [f for f in job["post"]["formats"] if f != "apt-cl"]
+    programs = []
+    for name in formats:
+        post = state.registry.load("post", name)()
+        try:
+            data = post.write(request)
+        except InputError as exc:
+            raise exc.located(source=job.source) from None
+        filename = "toolpath.cl" if name == "apt-cl" else f"{job.name}{post.extension}"
+        state.outputs.add(filename, data)
+        programs.append({"format": name, "file": filename})
+    state.report["programs"] = programs
+
+
+def verify_stage(state: RunState) -> None:
+    """Machine the CL path virtually; the report goes into report.json, the map into scallop.png."""
+    report, png = verify_toolpath(state.setup, state.path, state.registry, state.progress)
+    if png is not None:
+        state.outputs.add("scallop.png", png)
+    state.report["verification"] = report
+
+
+def verify_wanted(state: RunState) -> bool:
+    """Verification runs unless ``--no-verify`` or ``[verify] enabled = false``."""
+    return state.verify and bool(state.job["verify"]["enabled"])
+
+
+# --------------------------------------------------------------------- files
+def toolpath_csv(path: Toolpath) -> str:
+    """The CC path as CSV, one row per point, fixed precision (reproducible)."""
+    header = "index,kind,u,v,x,y,z,nx,ny,nz,fx,fy,fz"
+    cols = np.column_stack([path.uv, path.points, path.normals, path.feed])
+    lines = [header]
+    for k, (kind, row) in enumerate(zip(path.kinds, cols)):
+        values = ",".join("" if not np.isfinite(x) else f"{x:.6f}" for x in row)
+        lines.append(f"{k},{int(kind)},{values}")
+    return "\n".join(lines) + "\n"
