@@ -15,7 +15,7 @@ import pytest
 
 from csfc_core.contracts import hookspecs
 from csfc_core.output import docgen
-from csfc_core.contracts.interfaces import KINDS
+from csfc_core.contracts.kinds import KINDS
 from csfc_core.contracts.registry import Registry
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,7 +44,7 @@ def test_generated_pages_are_up_to_date(pages):
 
 def test_every_hook_is_on_the_hook_page(pages):
     text = pages["hooks.md"]
-    for name in hookspecs.HOOK_KINDS:
+    for name in (kind.hook for kind in KINDS.values()):
         section = text.split(f"## `{name}(", 1)
         assert len(section) == 2, f"hook {name} is not in docs/hooks.md"
         body = section[1].split("\n## ", 1)[0]
@@ -170,7 +170,7 @@ def test_example_plugins_register_documented_classes(monkeypatch):
         monkeypatch.syspath_prepend(str(EXAMPLES / package))
     import importlib
 
-    from csfc_core.contracts.registry import KindRegistry
+    from csfc_core.contracts.kind_registry import KindRegistry
 
     try:
         for package, kind, hook, name in [

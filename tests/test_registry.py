@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from csfc_core.contracts import hookspecs
-from csfc_core.contracts.errors import PluginConflictError
-from csfc_core.contracts.interfaces import KINDS
+from csfc_core.contracts.errors import PluginConflictError, PluginError
+from csfc_core.contracts.kinds import KINDS
 from csfc_core.contracts.registry import PluginLoadWarning, Registry
 
 DEMO = Path(__file__).parent / "demo_plugin" / "csfc_demo_plugin"
@@ -121,6 +121,47 @@ def test_broken_plugin_keeps_cli_working(tmp_path):
     assert json.loads(proc.stdout)["surface"]
 
 
+@pytest.mark.parametrize("module, hook, hint", [
+    ("csfc_demo_plugin.misspelt", "csfc_register_path", "csfc_register_paths"),
+    ("csfc_demo_plugin.unmarked", "csfc_register_grid", "csfc_register_grids"),
+])
+def test_misspelt_hook_is_an_error_naming_plugin_and_hook(site, module, hook, hint):
+    install_demo(site, {"typo": module})
+    with pytest.raises(PluginError) as info:
+        Registry.from_entry_points()
+    message = str(info.value)
+    assert "csfc-demo-plugin:typo" in message and f"unknown hook {hook} " in message
+    assert f"did you mean {hint}?" in message
+
+
+def test_misspelt_hook_makes_csfc_plugins_exit_2(tmp_path):
+    site = install_demo(tmp_path / "site", {"typo": "csfc_demo_plugin.misspelt"})
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-m", "csfc_core", "plugins"], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: plugin csfc-demo-plugin:typo")
+    assert "csfc_register_path " in lines[0] and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("value, loaded", [(None, True), ("csfc-demo-plugin", True), ("other-dist", False), ("", False)])
+def test_csfc_load_plugins_limits_the_distributions(site, monkeypatch, value, loaded):
+    install_demo(site, {"demo": "csfc_demo_plugin.plugin"})
+    if value is None:
+        monkeypatch.delenv("CSFC_LOAD_PLUGINS", raising=False)
+    else:
+        monkeypatch.setenv("CSFC_LOAD_PLUGINS", value)
+    registry = Registry.from_entry_points()
+    assert ("demo-order" in registry.names("path")) is loaded
+    assert "csfc" in registry.names("path") and "expression" in registry.names("surface")  # built-ins always
+
+
+def test_csfc_load_plugins_keeps_a_broken_package_out(site, monkeypatch):
+    install_demo(site, {"typo": "csfc_demo_plugin.misspelt"})
+    monkeypatch.setenv("CSFC_LOAD_PLUGINS", "csfc")
+    assert "csfc" in Registry.from_entry_points().names("path")
+
+
 def test_unknown_plugin_lists_the_available_ones():
     registry = Registry.from_entry_points()
     with pytest.raises(Exception, match="available: .*expression"):
@@ -130,11 +171,10 @@ def test_unknown_plugin_lists_the_available_ones():
 def test_every_hook_is_documented():
     """Like datasette: a hook without documentation fails the suite."""
     hooks = [name for name in dir(hookspecs) if name.startswith("csfc_")]
-    assert set(hooks) == set(hookspecs.HOOK_KINDS)
+    assert set(hooks) == {kind.hook for kind in KINDS.values()}
     for name in hooks:
         doc = getattr(hookspecs, name).__doc__ or ""
         assert len(doc.strip()) > 40, f"hook {name} lacks documentation"
-    assert set(hookspecs.HOOK_KINDS.values()) == set(KINDS)
 
 
 def test_every_builtin_plugin_is_documented():

@@ -59,3 +59,7 @@ class NotAvailableError(InputError):
 
 class PluginConflictError(CsfcError):
     """Two plugins registered the same kind and name."""
+
+
+class PluginError(CsfcError):
+    """A plugin declares something csfc does not know, e.g. a misspelt hook."""

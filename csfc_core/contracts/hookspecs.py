@@ -6,7 +6,7 @@ A plugin is a module named by an entry point in the ``csfc.plugins`` group::
     my_paths = "my_package.plugin"
 
 and implements any of the hooks below with :data:`hookimpl`. Each hook is
-handed a typed :class:`~csfc_core.contracts.registry.KindRegistry` and adds objects to
+handed a typed :class:`~csfc_core.contracts.kind_registry.KindRegistry` and adds objects to
 it, either the class itself or a lazy ``"module:attribute"`` reference (so
 ``csfc plugins`` never imports heavy dependencies)::
 
@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 import pluggy
 
 if TYPE_CHECKING:  # pragma: no cover
-    from csfc_core.contracts.registry import KindRegistry
+    from csfc_core.contracts.kind_registry import KindRegistry
 
 PROJECT = "csfc"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -99,16 +99,3 @@ def csfc_register_examples(registry: "KindRegistry") -> None:
 
     Listed by ``csfc example`` and used by ``csfc compare`` without a job.
     """
-
-
-#: hook name -> plugin kind it registers.
-HOOK_KINDS: dict[str, str] = {
-    "csfc_register_surfaces": "surface",
-    "csfc_register_cutters": "cutter",
-    "csfc_register_grids": "grid",
-    "csfc_register_paths": "path",
-    "csfc_register_machines": "machine",
-    "csfc_register_posts": "post",
-    "csfc_register_verifiers": "verifier",
-    "csfc_register_examples": "example",
-}

@@ -295,17 +295,3 @@ class ExampleJob:
     description: str
     text: str
     files: dict[str, bytes] = field(default_factory=dict)
-
-
-#: The plugin kinds, the base class each registered object must be, and the
-#: hook that registers them. The order is the order of ``csfc plugins``.
-KINDS: dict[str, type] = {
-    "surface": SurfaceLoader,
-    "cutter": CutterModel,
-    "grid": GridGenerator,
-    "path": PathStrategy,
-    "machine": MachineModel,
-    "post": Postprocessor,
-    "verifier": Verifier,
-    "example": ExampleJob,
-}

@@ -2,100 +2,86 @@
 
 There is no special case for csfc's own plugins: they are entry points of the
 ``csfc`` distribution, loaded and checked exactly like a third party's.
+
+The registry is strict about what a plugin declares: a function whose name
+starts with ``csfc_`` and that is marked as a hook implementation (or is named
+like a registration hook, ``csfc_register_*``) must be one of the hooks of
+:mod:`csfc_core.contracts.hookspecs`; a misspelt one is a
+:class:`~csfc_core.contracts.errors.PluginError` naming the plugin and the hook,
+never silently ignored. A plugin that fails to import is skipped with a
+warning, so that one broken package does not break csfc.
+
+``CSFC_LOAD_PLUGINS`` limits which distributions load, as datasette's
+``DATASETTE_LOAD_PLUGINS`` does: a comma-separated list of distribution names
+(``CSFC_LOAD_PLUGINS=csfc-demo-plugin``); an empty value loads no third-party
+plugin. csfc's own plugins always load: they are its built-in features.
 """
 
 from __future__ import annotations
 
-import importlib
+import difflib
 import importlib.metadata as metadata
+import os
 import warnings
-from dataclasses import dataclass, field
 from typing import Any, Iterable
 
 import pluggy
 
 from csfc_core.contracts import hookspecs
-from csfc_core.contracts.errors import NotAvailableError, PluginConflictError
-from csfc_core.contracts.interfaces import KINDS
+from csfc_core.contracts.errors import NotAvailableError, PluginConflictError, PluginError
+from csfc_core.contracts.kind_registry import KindRegistry, Registration
+from csfc_core.contracts.kinds import KINDS
 
 ENTRY_POINT_GROUP = "csfc.plugins"
+#: The distribution whose entry points are csfc's built-in plugins.
+BUILTIN_DISTRIBUTION = "csfc"
+#: Environment variable: comma-separated distributions whose plugins load (besides csfc's own).
+LOAD_PLUGINS_VARIABLE = "CSFC_LOAD_PLUGINS"
+#: Prefix of every csfc hook; functions of a plugin module named so must be hooks.
+HOOK_PREFIX = "csfc_"
 
 
 class PluginLoadWarning(UserWarning):
     """A plugin module could not be imported or registered; it was skipped."""
 
 
-@dataclass
-class Registration:
-    """One registered object: what ``csfc plugins`` lists about it."""
+class _StrictManager(pluggy.PluginManager):
+    """A plugin manager that also takes unmarked ``csfc_register_*`` functions as hook
+    implementations (as pytest does with its prefix), so that a misspelt name is caught
+    by :meth:`check_pending` whether it carries ``@hookimpl`` or not."""
 
-    kind: str
-    name: str
-    description: str
-    module: str
-    package: str
-    _target: Any = field(repr=False, default=None)
-    _lazy: str | None = field(repr=False, default=None)
-
-    def load(self) -> Any:
-        """The registered class or object (importing a lazy reference now)."""
-        if self._target is None and self._lazy is not None:
-            module_name, _, attr = self._lazy.partition(":")
-            try:
-                module = importlib.import_module(module_name)
-                self._target = getattr(module, attr)
-            except ImportError as exc:
-                raise NotAvailableError(
-                    f"{self.kind} plugin {self.name!r} from {self.package} cannot be loaded: {exc}"
-                ) from exc
-            _check_type(self.kind, self._target, self.package)
-        return self._target
-
-    def as_json(self) -> dict[str, str]:
-        return {"name": self.name, "description": self.description, "module": self.module}
+    def parse_hookimpl_opts(self, plugin: Any, name: str):
+        opts = super().parse_hookimpl_opts(plugin, name)
+        if opts is None and name.startswith(HOOK_PREFIX + "register") and callable(getattr(plugin, name, None)):
+            opts = {}
+        return opts
 
 
-def _check_type(kind: str, target: Any, package: str) -> None:
-    base = KINDS[kind]
-    ok = isinstance(target, base) if kind == "example" else isinstance(target, type) and issubclass(target, base)
-    if not ok:
-        raise TypeError(f"{package}: {target!r} registered as a {kind} plugin is not a {base.__name__}")
+def _allowed_distributions() -> set[str] | None:
+    """The distributions ``CSFC_LOAD_PLUGINS`` allows, or None when it is not set."""
+    value = os.environ.get(LOAD_PLUGINS_VARIABLE)
+    if value is None:
+        return None
+    return {name.strip().lower() for name in value.split(",") if name.strip()} | {BUILTIN_DISTRIBUTION}
 
 
-class KindRegistry:
-    """The typed registry a hook receives: add plugins of one kind.
-
-    Examples
-    --------
-    >>> from csfc_core.contracts.interfaces import ExampleJob
-    >>> r = KindRegistry("example", package="demo")
-    >>> r.add(ExampleJob("tiny", "A tiny job.", "[surface]\\n"))
-    >>> [e.name for e in r.registrations]
-    ['tiny']
-    """
-
-    def __init__(self, kind: str, package: str, module: str = ""):
-        if kind not in KINDS:
-            raise ValueError(f"unknown plugin kind {kind!r}")
-        self.kind = kind
-        self.package = package
-        self.module = module  # the registering plugin module, reported for instances
-        self.registrations: list[Registration] = []
-
-    def add(self, plugin: Any) -> None:
-        """Register a plugin class (or, for examples, an ExampleJob)."""
-        _check_type(self.kind, plugin, self.package)
-        module = plugin.__module__ if isinstance(plugin, type) else self.module or type(plugin).__module__
-        self.registrations.append(
-            Registration(self.kind, plugin.name, plugin.description, module, self.package, _target=plugin)
-        )
-
-    def add_lazy(self, name: str, description: str, reference: str) -> None:
-        """Register ``"module:attribute"`` without importing it until it is used."""
-        module, sep, attr = reference.partition(":")
-        if not sep or not module or not attr:
-            raise ValueError(f"lazy reference must be 'module:attribute', got {reference!r}")
-        self.registrations.append(Registration(self.kind, name, description, module, self.package, _lazy=reference))
+def _check_hooks(manager: pluggy.PluginManager) -> None:
+    """Every hook implementation must match a hookspec: name the plugin and the hook if not."""
+    try:
+        manager.check_pending()
+    except pluggy.PluginValidationError as exc:
+        plugin_name = manager.get_name(exc.plugin) or getattr(exc.plugin, "__name__", repr(exc.plugin))
+        unknown = [
+            name for name in dir(manager.hook) if not name.startswith("_")
+            and getattr(manager.hook, name).spec is None and getattr(manager.hook, name).get_hookimpls()
+        ]
+        hooks = ", ".join(unknown) or "?"
+        known = [kind.hook for kind in KINDS.values()]
+        hint = difflib.get_close_matches(unknown[0], known, n=1) if unknown else []
+        suggestion = f" (did you mean {hint[0]}?)" if hint else ""
+        raise PluginError(
+            f"plugin {plugin_name} implements unknown hook {hooks}{suggestion}; csfc's hooks are: {', '.join(known)}"
+        ) from None
 
 
 class Registry:
@@ -110,12 +96,15 @@ class Registry:
     def from_entry_points(cls, extra: Iterable[tuple[str, Any, str]] = ()) -> "Registry":
         """Load every ``csfc.plugins`` entry point (plus ``extra`` as
         ``(name, module_object, package)``, used by tests)."""
-        manager = pluggy.PluginManager(hookspecs.PROJECT)
+        manager = _StrictManager(hookspecs.PROJECT)
         manager.add_hookspecs(hookspecs)
         registry = cls()
         sources: dict[str, str] = {}
+        allowed = _allowed_distributions()
         for ep in sorted(metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: (e.value, e.name)):
             package = ep.dist.name if ep.dist is not None else ep.value
+            if allowed is not None and package.lower() not in allowed:
+                continue
             try:
                 module = ep.load()
                 manager.register(module, name=f"{package}:{ep.name}")
@@ -126,8 +115,9 @@ class Registry:
         for name, module, package in extra:
             manager.register(module, name=f"{package}:{name}")
             sources[f"{package}:{name}"] = package
-        for hook_name, kind in hookspecs.HOOK_KINDS.items():
-            caller = getattr(manager.hook, hook_name)
+        _check_hooks(manager)
+        for kind, spec in KINDS.items():
+            caller = getattr(manager.hook, spec.hook)
             for impl in caller.get_hookimpls():
                 package = sources[impl.plugin_name]
                 kind_registry = KindRegistry(kind, package, getattr(impl.plugin, "__name__", ""))

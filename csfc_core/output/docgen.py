@@ -33,9 +33,10 @@ from pathlib import Path
 from typing import Any
 
 from csfc_core.contracts import hookspecs
-from csfc_core.contracts.interfaces import KINDS
+from csfc_core.contracts.kinds import KINDS
 from csfc_core.contracts.job import CORE_SECTIONS
-from csfc_core.contracts.registry import Registration, Registry, default_registry
+from csfc_core.contracts.kind_registry import Registration
+from csfc_core.contracts.registry import Registry, default_registry
 from csfc_core.contracts.schema import REQUIRED, ListOf, Option, Schema, ValueType
 
 #: The distribution whose plugins the reference documents.
@@ -164,11 +165,12 @@ def hook_reference() -> str:
         "`@csfc_core.hookimpl` in the module your `csfc.plugins` entry point names; the",
         "[plugin guide](plugins.md) shows a whole package.\n",
     ]
-    for name, kind in hookspecs.HOOK_KINDS.items():
+    for kind, spec in KINDS.items():
+        name = spec.hook
         func = getattr(hookspecs, name)
         signature = str(inspect.signature(func)).replace("'", "").replace('"', "")
         out.append(f"## `{name}{signature}`\n")
-        out.append(f"Registers **{kind}** plugins (base class `{KINDS[kind].__name__}`).\n")
+        out.append(f"Registers **{kind}** plugins (base class `{KINDS[kind].base.__name__}`).\n")
         out.append(plain_rst(inspect.cleandoc(func.__doc__ or "")) + "\n")
     return "\n".join(out)
 
@@ -216,7 +218,7 @@ def plugin_reference(registry: Registry) -> str:
     for kind in KINDS:
         title, selector = KIND_TITLES[kind]
         out.append(f"## {title}\n")
-        out.append(f"Selected by {selector}; base class `{KINDS[kind].__name__}`.\n")
+        out.append(f"Selected by {selector}; base class `{KINDS[kind].base.__name__}`.\n")
         for reg in builtin(registry, kind):
             target = reg.load()
             out.append(f"### `{reg.name}`\n")
