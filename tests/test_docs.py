@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from csfc_core.contracts import hookspecs
-from csfc_core.output import docgen
+from csfc_core.drivers import docgen
 from csfc_core.contracts.kinds import KINDS
 from csfc_core.contracts.registry import Registry
 
@@ -36,9 +36,9 @@ def pages(registry) -> dict[str, str]:
 def test_generated_pages_are_up_to_date(pages):
     for name, text in pages.items():
         committed = DOCS / name
-        assert committed.is_file(), f"docs/{name} is missing: run python -m csfc_core.output.docgen docs"
+        assert committed.is_file(), f"docs/{name} is missing: run python -m csfc_core.drivers.docgen docs"
         assert committed.read_text(encoding="utf-8") == text, (
-            f"docs/{name} is out of date: run python -m csfc_core.output.docgen docs"
+            f"docs/{name} is out of date: run python -m csfc_core.drivers.docgen docs"
         )
 
 

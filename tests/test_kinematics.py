@@ -12,14 +12,14 @@ from hypothesis import strategies as st
 
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.interfaces import LoadContext
-from csfc_core.contracts.job import load_job_text
+from csfc_core.contracts.job import load_job_text, section_default
 from csfc_core.contracts.model import Machine, RotaryAxis
 from csfc_core.contracts.registry import Registry
 from _jobs import BASE_JOB
 from csfc_core.stages.kinematic_error import kinematic_error
 from csfc_machines.kinematics import CHAINS, kinematics_for
 from csfc_machines.machine_file import TurningAxis, load_machine_file, machine_from_table
-from csfc_machines.plugin import BUILTIN_MACHINES, DEFAULT_MACHINE, builtin_kinematics
+from csfc_machines.plugin import BUILTIN_MACHINES, builtin_kinematics
 
 BUILTINS = sorted(BUILTIN_MACHINES)
 
@@ -307,7 +307,7 @@ def test_every_builtin_machine_file_loads_and_matches_its_chain():
         assert m.name == name and type(kin) is CHAINS[m.chain]
         assert [r.letter for r in m.rotary] == sorted(r.letter for r in m.rotary)
     assert "not published" in BUILTIN_MACHINES["maho600e"].description
-    assert DEFAULT_MACHINE == "xyzac-trt"
+    assert section_default("machine", "model") in BUILTIN_MACHINES  # the job's default machine is built in
 
 
 @pytest.mark.parametrize(
@@ -343,7 +343,7 @@ def test_job_selects_builtin_and_file_machines(tmp_path):
     assert kin.machine.name == "mine" and kin.letters == ("B", "C") and kin.machine.tcp is False
     assert kin.limits_rad("B") == pytest.approx((math.radians(-30), math.radians(120)))
     job = load_job_text(base, source="job.toml", base_dir=tmp_path, registry=registry)
-    assert job.plugin_name("machine") == DEFAULT_MACHINE
+    assert job.plugin_name("machine") == "xyzac-trt"  # the documented default
 
 
 def test_plain_rotary_axis_machines_work_without_sense():

@@ -12,7 +12,6 @@ import pytest
 from _gcode import parse_gcode, parse_heidenhain, sample_request, toolpath_from, unit_axes
 from csfc_core.contracts.model import MoveKind
 from csfc_machines.plugin import builtin_kinematics
-from csfc_post._common import DEFAULT_ROTARY_FEED
 from csfc_post.gcode import FanucPost, LinuxcncPost
 from csfc_post.heidenhain import HeidenhainPost
 from test_post_linuxcnc import PROLOGUE_MOVES, run_rs274
@@ -97,7 +96,6 @@ def test_inverse_time_feed_is_tip_length_over_feed():
     joints = kin.inverse(tips, axes)
     turn = np.linalg.norm(joints[3, 3:] - joints[2, 3:])
     assert moves[3].feed == pytest.approx(1800.0 / turn, rel=1e-6)
-    assert DEFAULT_ROTARY_FEED > 0
 
 
 def test_tcp_feed_is_mm_per_minute_and_deg_per_minute_for_pure_rotation():

@@ -328,6 +328,17 @@ CORE_SECTIONS: dict[str, Section] = {
 }
 
 
+def section_default(section: str, key: str) -> Any:
+    """The default of a core job-file key, e.g. ``section_default("machine", "model")``.
+
+    Plugins and stages that need a default read it here instead of repeating it.
+
+    >>> section_default("post", "program_number")
+    1000
+    """
+    return CORE_SECTIONS[section].schema.defaults()[key]
+
+
 @dataclass
 class Job:
     """A validated job: one dict of converted options per section."""

@@ -248,6 +248,10 @@ class Schema:
     def names(self) -> list[str]:
         return [o.name for o in self.options]
 
+    def defaults(self) -> dict[str, Any]:
+        """The default of every option that has one (the one place defaults are written)."""
+        return {o.name: o.default for o in self.options if not o.required}
+
     def __add__(self, other: "Schema") -> "Schema":
         checks = [c for c in (self.check, other.check) if c is not None]
 

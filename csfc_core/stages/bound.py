@@ -42,6 +42,7 @@ A plane with a constant strip: the bound is area / w.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -173,6 +174,55 @@ def _integrate(cells: _Cells, f: _Integrand) -> tuple[FloatArray, FloatArray]:
     return np.bincount(owner, wts * jac, n), np.bincount(owner, wts * g, n)
 
 
+def _initial_boxes(region: Region, n: int) -> FloatArray:
+    """The first, uniform level: ``n`` x ``n`` cells over the region's bounds, those touching it."""
+    u0, v0, u1, v1 = region.bounds
+    cu = np.linspace(u0, u1, n + 1)
+    cv = np.linspace(v0, v1, n + 1)
+    U0, V0 = np.meshgrid(cu[:-1], cv[:-1], indexing="ij")
+    U1, V1 = np.meshgrid(cu[1:], cv[1:], indexing="ij")
+    first = _Cells(np.stack([U0.ravel(), V0.ravel(), U1.ravel(), V1.ravel()], -1), region)
+    return first.boxes[first.keep]
+
+
+@dataclass
+class _Leaves:
+    """The leaves of the quadtree: each box's own estimate and, once evaluated, its four children's.
+
+    Comparing the two is the error estimate that decides which leaves to split.
+    """
+
+    boxes: FloatArray
+    value: FloatArray
+    kid_area: FloatArray
+    kid_value: FloatArray
+    kid_keep: NDArray[np.bool_]
+
+    @classmethod
+    def start(cls, boxes: FloatArray, value: FloatArray) -> "_Leaves":
+        n = len(boxes)
+        return cls(boxes, value, np.full((n, 4), np.nan), np.full((n, 4), np.nan), np.zeros((n, 4), bool))
+
+    def evaluate_children(self, region: Region, f: "_Integrand") -> None:
+        """Integrate the children of the leaves that do not know theirs yet."""
+        todo = np.flatnonzero(np.isnan(self.kid_value[:, 0]))
+        if todo.size:
+            kids = _Cells(_children(self.boxes[todo]).reshape(-1, 4), region)
+            a, g = _integrate(kids, f)
+            self.kid_area[todo], self.kid_value[todo] = a.reshape(-1, 4), g.reshape(-1, 4)
+            self.kid_keep[todo] = kids.keep.reshape(-1, 4)
+
+    def split(self, refine: NDArray[np.bool_]) -> None:
+        """Replace the ``refine`` leaves by their children inside the region (estimates known)."""
+        keep = self.kid_keep[refine]
+        n_new = int(keep.sum())
+        self.boxes = np.concatenate([self.boxes[~refine], _children(self.boxes[refine])[keep]])
+        self.value = np.concatenate([self.value[~refine], self.kid_value[refine][keep]])
+        self.kid_area = np.concatenate([self.kid_area[~refine], np.full((n_new, 4), np.nan)])
+        self.kid_value = np.concatenate([self.kid_value[~refine], np.full((n_new, 4), np.nan)])
+        self.kid_keep = np.concatenate([self.kid_keep[~refine], np.zeros((n_new, 4), bool)])
+
+
 def lower_bound(
     strip: "StripModel",
     region: Region,
@@ -208,28 +258,14 @@ def lower_bound(
         ``levels``, ``converged``, ``rel_tol``.
     """
     f = _Integrand(strip, samples)
-    u0, v0, u1, v1 = region.bounds
-    cu = np.linspace(u0, u1, initial_cells + 1)
-    cv = np.linspace(v0, v1, initial_cells + 1)
-    U0, V0 = np.meshgrid(cu[:-1], cv[:-1], indexing="ij")
-    U1, V1 = np.meshgrid(cu[1:], cv[1:], indexing="ij")
-    first = _Cells(np.stack([U0.ravel(), V0.ravel(), U1.ravel(), V1.ravel()], -1), region)
-    boxes = first.boxes[first.keep]
+    boxes = _initial_boxes(region, initial_cells)
     _, value = _integrate(_Cells(boxes, region), f)
-    # Per leaf: its own estimate, and (once known) its four children's.
-    kid_area = np.full((len(boxes), 4), np.nan)
-    kid_value = np.full((len(boxes), 4), np.nan)
-    kid_keep = np.zeros((len(boxes), 4), bool)
+    leaves = _Leaves.start(boxes, value)
     levels, converged = 1, False
     while True:
-        todo = np.flatnonzero(np.isnan(kid_value[:, 0]))
-        if todo.size:
-            kids = _Cells(_children(boxes[todo]).reshape(-1, 4), region)
-            a, g = _integrate(kids, f)
-            kid_area[todo], kid_value[todo] = a.reshape(-1, 4), g.reshape(-1, 4)
-            kid_keep[todo] = kids.keep.reshape(-1, 4)
-        err = np.abs(value - kid_value.sum(axis=1))
-        total = kid_value.sum()
+        leaves.evaluate_children(region, f)
+        err = np.abs(leaves.value - leaves.kid_value.sum(axis=1))
+        total = leaves.kid_value.sum()
         target = rel_tol * abs(total)
         if err.sum() <= target:
             converged = True
@@ -237,15 +273,9 @@ def lower_bound(
         if f.evaluations >= max_evaluations:
             break
         # Split the cells above a quarter of the equidistributed share of the target.
-        refine = err > 0.25 * target / len(err)
+        leaves.split(err > 0.25 * target / len(err))
         levels += 1
-        keep = kid_keep[refine]
-        n_new = int(keep.sum())
-        boxes = np.concatenate([boxes[~refine], _children(boxes[refine])[keep]])
-        value = np.concatenate([value[~refine], kid_value[refine][keep]])
-        kid_area = np.concatenate([kid_area[~refine], np.full((n_new, 4), np.nan)])
-        kid_value = np.concatenate([kid_value[~refine], np.full((n_new, 4), np.nan)])
-        kid_keep = np.concatenate([kid_keep[~refine], np.zeros((n_new, 4), bool)])
+    kid_area, boxes = leaves.kid_area, leaves.boxes
     return {
         "lower_bound_mm": float(total),
         "area_mm2": float(kid_area.sum()),

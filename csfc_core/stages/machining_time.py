@@ -54,15 +54,16 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
+from csfc_core.contracts.job import section_default
 from csfc_core.contracts.model import MoveKind, Toolpath
 
 FloatArray = NDArray[np.float64]
 
-#: Defaults of the ``[post]`` keys this model reads (also declared in the job schema).
-DEFAULT_ACCELERATION = 500.0  # mm/s^2
-DEFAULT_RAPID_FEED = 10000.0  # mm/min
-DEFAULT_CORNER_TOLERANCE = 0.01  # mm
-DEFAULT_ROTARY_FEED = 3600.0  # deg/min
+#: Defaults of the ``[post]`` keys this model reads, taken from the job schema (declared there only).
+DEFAULT_ACCELERATION = section_default("post", "acceleration")  # mm/s^2
+DEFAULT_RAPID_FEED = section_default("post", "rapid_feed")  # mm/min
+DEFAULT_CORNER_TOLERANCE = section_default("post", "corner_tolerance")  # mm
+DEFAULT_ROTARY_FEED = section_default("post", "rotary_feed")  # deg/min
 
 _EPS_LENGTH = 1e-9  # mm: shorter segments are points (the tip does not move)
 _EPS_ANGLE = 1e-9  # rad
@@ -186,6 +187,47 @@ def segment_times(lengths: FloatArray, v0: FloatArray, v1: FloatArray, cruise: F
     return np.where(reached, trapezoid, triangle)
 
 
+def _moves(
+    tips: FloatArray, kinds: NDArray[np.integer], axes: FloatArray | None, model: FeedModel
+) -> tuple[FloatArray, FloatArray, NDArray[np.integer], FloatArray]:
+    """(length, vector, kind, axis turn in rad) of each move that moves the tip or turns the axis."""
+    P = np.asarray(tips, float)
+    kinds = np.asarray(kinds)
+    keep = np.all(np.isfinite(P), axis=1)
+    if axes is not None:
+        A = np.asarray(axes, float)
+        keep &= np.all(np.isfinite(A), axis=1)
+    P, kinds = P[keep], kinds[keep]
+    seg = np.diff(P, axis=0)
+    L = np.linalg.norm(seg, axis=1)
+    seg_kind = kinds[1:]
+    turn = np.zeros_like(L)
+    if axes is not None and model.rotary_feed is not None:
+        A = A[keep]
+        A = A / np.linalg.norm(A, axis=1, keepdims=True)
+        turn = np.arccos(np.clip(np.einsum("ij,ij->i", A[:-1], A[1:]), -1.0, 1.0))
+    # Duplicate points carry no motion and no direction: drop them.
+    moving = (L > _EPS_LENGTH) | (turn > _EPS_ANGLE)
+    return L[moving], seg[moving], seg_kind[moving], turn[moving]
+
+
+def _cruise_speeds(
+    L: FloatArray, turn: FloatArray, seg_kind: NDArray[np.integer], model: FeedModel
+) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
+    """(cruise speed, rotate-only flag, rotation seconds) per move: the feed of its kind, lowered
+    where the axis would turn faster than the rotary feed; moves that only turn take turn / rate."""
+    cruise = model.speed_of_kind(seg_kind)
+    rotate_only = np.zeros(L.shape, bool)
+    rotation_s = np.zeros_like(L)
+    if model.rotary_feed is not None:
+        omega = np.radians(model.rotary_feed) / 60.0  # rad/s
+        rotate_only = L <= _EPS_LENGTH
+        rotation_s[rotate_only] = turn[rotate_only] / omega
+        with np.errstate(divide="ignore"):
+            cruise = np.minimum(cruise, np.where(turn > 0, L * omega / np.maximum(turn, 1e-300), np.inf))
+    return np.where(rotate_only, 0.0, cruise), rotate_only, rotation_s
+
+
 def estimate(
     tips: FloatArray,
     kinds: NDArray[np.integer],
@@ -213,34 +255,8 @@ def estimate(
         feed, no acceleration); ``mean_cutting_feed_mm_min``; and the model's
         parameters.
     """
-    P = np.asarray(tips, float)
-    kinds = np.asarray(kinds)
-    keep = np.all(np.isfinite(P), axis=1)
-    if axes is not None:
-        A = np.asarray(axes, float)
-        keep &= np.all(np.isfinite(A), axis=1)
-    P, kinds = P[keep], kinds[keep]
-    seg = np.diff(P, axis=0)
-    L = np.linalg.norm(seg, axis=1)
-    seg_kind = kinds[1:]
-    turn = np.zeros_like(L)
-    if axes is not None and model.rotary_feed is not None:
-        A = A[keep]
-        A = A / np.linalg.norm(A, axis=1, keepdims=True)
-        turn = np.arccos(np.clip(np.einsum("ij,ij->i", A[:-1], A[1:]), -1.0, 1.0))
-    # Duplicate points carry no motion and no direction: drop them.
-    moving = (L > _EPS_LENGTH) | (turn > _EPS_ANGLE)
-    L, seg, seg_kind, turn = L[moving], seg[moving], seg_kind[moving], turn[moving]
-    cruise = model.speed_of_kind(seg_kind)
-    rotate_only = np.zeros(L.shape, bool)
-    rotation_s = np.zeros_like(L)
-    if model.rotary_feed is not None:
-        omega = np.radians(model.rotary_feed) / 60.0  # rad/s
-        rotate_only = L <= _EPS_LENGTH
-        rotation_s[rotate_only] = turn[rotate_only] / omega
-        with np.errstate(divide="ignore"):
-            cruise = np.minimum(cruise, np.where(turn > 0, L * omega / np.maximum(turn, 1e-300), np.inf))
-    cruise = np.where(rotate_only, 0.0, cruise)
+    L, seg, seg_kind, turn = _moves(tips, kinds, axes, model)
+    cruise, rotate_only, rotation_s = _cruise_speeds(L, turn, seg_kind, model)
 
     limits = np.zeros(len(L) + 1)
     if len(L):

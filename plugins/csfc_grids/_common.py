@@ -217,9 +217,10 @@ class Domain:
     sides: list
     holes: list[FloatArray]
     outer: FloatArray
-    metric_kind: str = "scaled"
-    hole_blocks: bool = True
-    boundary_mode: str = "equidistribute"
+    # The grid options (validated, so every default comes from the option schema above).
+    metric_kind: str
+    hole_blocks: bool
+    boundary_mode: str
 
     @property
     def slide(self) -> bool:
@@ -229,7 +230,7 @@ class Domain:
     def build(cls, request: GridRequest, opts: dict[str, Any]) -> "Domain":
         region = request.region
         su, sv = surface_scales(request.surface, region)
-        kind = opts.get("metric", "scaled")
+        kind = opts["metric"]
         scale = np.array([su, sv]) if kind != "parametric" else np.full(2, math.sqrt(su * sv))
         u0, v0, _, _ = region.bounds
         frame = Frame(np.array([u0, v0]), scale)
@@ -242,7 +243,7 @@ class Domain:
             field = "region.corners" if corners is not None else "region.outer"
             raise InputError(str(exc), source=request.source, field=field) from None
         return cls(
-            request, frame, sides, holes, outer, kind, bool(opts.get("hole_blocks", True)), opts.get("boundary", "uniform")
+            request, frame, sides, holes, outer, kind, bool(opts["hole_blocks"]), opts["boundary"]
         )
 
     def uv(self, P: FloatArray) -> FloatArray:

@@ -9,8 +9,8 @@ machine file is selected with the ``file`` plugin::
     model = "file"
     file = "machines/my-mill.toml"     # relative to the job file
 
-When a job has no ``[machine]`` section the default model ``xyzac-trt``
-(:data:`DEFAULT_MACHINE`) is used. Every machine plugin accepts ``tcp``
+When a job has no ``[machine]`` section the job schema's default model
+(``xyzac-trt``) is used. Every machine plugin accepts ``tcp``
 (override the file's tool-centre-point flag) and ``tool_length`` (mm, used by
 head chains, whose pivot-to-tip lever includes the tool).
 """
@@ -31,8 +31,6 @@ from .kinematics import RotaryKinematics, kinematics_for
 from .machine_file import builtin_machine_files, load_machine_file
 
 #: The machine used when a job has no ``[machine]`` section.
-DEFAULT_MACHINE = "xyzac-trt"
-
 COMMON_OPTIONS = [
     Option(
         "tcp",
@@ -107,12 +105,12 @@ def _builtin_class(path: Path) -> type[BuiltinMachine]:
 BUILTIN_MACHINES: dict[str, type[BuiltinMachine]] = {cls.name: cls for cls in map(_builtin_class, builtin_machine_files())}
 
 
-def builtin_kinematics(name: str = DEFAULT_MACHINE, **options: Any) -> RotaryKinematics:
-    """Kinematics of a built-in machine (default: :data:`DEFAULT_MACHINE`).
+def builtin_kinematics(name: str, **options: Any) -> RotaryKinematics:
+    """Kinematics of the built-in machine ``name``.
 
     Examples
     --------
-    >>> builtin_kinematics().letters
+    >>> builtin_kinematics("xyzac-trt").letters
     ('A', 'C')
     """
     return BUILTIN_MACHINES[name]().build(options)

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.interfaces import Kinematics, PostRequest
+from csfc_core.contracts.job import section_default
 from csfc_core.contracts.model import MoveKind
 
 FloatArray = NDArray[np.float64]
@@ -36,8 +37,6 @@ LENGTH_DECIMALS = 4
 ANGLE_DECIMALS = 4
 #: Decimals of unit tool-axis components (CLDATA, Sinumerik orientation vectors).
 VECTOR_DECIMALS = 7
-#: Default speed of a pure rotary feed move when [post] gives no ``rotary_feed`` (deg/min).
-DEFAULT_ROTARY_FEED = 3600.0
 #: Shortest time of a feed move (minutes): bounds inverse-time F for zero-length moves.
 MIN_MOVE_TIME = 1e-5
 #: Moves shorter than this (mm) count as pure rotary moves.
@@ -89,23 +88,28 @@ def poses_of(request: PostRequest, *, need_kinematics: bool) -> Poses:
     axes = axes / norms[:, None]
     kin = request.kinematics
     if kin is None and need_kinematics:
-        from csfc_machines.plugin import builtin_kinematics  # the documented default machine
-
-        kin = builtin_kinematics()
+        kin = _default_kinematics()
     joints = kin.inverse(tips, axes) if kin is not None else None
     return Poses(tips, axes, kinds, kin, joints)
 
 
-def post_value(request: PostRequest, key: str, default: Any) -> Any:
-    """A [post] value, or ``default`` when the key is absent or None."""
+def _default_kinematics():
+    """The job file's default machine, built through the registry (a post imports no machine plugin)."""
+    from csfc_core.contracts.registry import default_registry
+
+    return default_registry().load("machine", section_default("machine", "model"))().build({})
+
+
+def post_value(request: PostRequest, key: str) -> Any:
+    """A [post] value, or the job schema's default when the key is absent or None."""
     value = request.post.get(key)
-    return default if value is None else value
+    return section_default("post", key) if value is None else value
 
 
 def feeds_of(kinds: NDArray[np.int8], request: PostRequest) -> FloatArray:
     """Feed (mm/min) of the move arriving at each point; NaN for rapids."""
-    feed = float(post_value(request, "feed", 1000.0))
-    plunge = float(post_value(request, "plunge_feed", 300.0))
+    feed = float(post_value(request, "feed"))
+    plunge = float(post_value(request, "plunge_feed"))
     out = np.where(kinds == MoveKind.FEED, feed, plunge).astype(float)
     out[kinds == MoveKind.RAPID] = np.nan
     return out
@@ -174,8 +178,8 @@ def cutter_summary(request: PostRequest) -> str:
 
 def tool_and_spindle(request: PostRequest) -> tuple[int, str]:
     """The tool number and the spindle speed as the programs write them."""
-    tool = int(post_value(request, "tool_number", 1))
-    return tool, trim_number(float(post_value(request, "spindle", 12000.0)))
+    tool = int(post_value(request, "tool_number"))
+    return tool, trim_number(float(post_value(request, "spindle")))
 
 
 def machine_summary(poses: Poses, mode: str) -> str:
@@ -283,8 +287,8 @@ def orientation_arc(axes: FloatArray) -> FloatArray:
 
 def block_table(poses: Poses, request: PostRequest, *, tcp: bool) -> BlockTable:
     """Rows to program for ``poses``: part coordinates when ``tcp``, else joint coordinates."""
-    safe = float(post_value(request, "safe_height", 10.0))
-    rotary_feed = float(post_value(request, "rotary_feed", DEFAULT_ROTARY_FEED))
+    safe = float(post_value(request, "safe_height"))
+    rotary_feed = float(post_value(request, "rotary_feed"))
     if poses.joints is not None:
         angles = np.vstack([poses.joints[:1, 3:5], poses.joints[:, 3:5]])
     else:  # no machine: the turn of the tool axis stands for the rotary motion

@@ -86,9 +86,9 @@ class AptClPost(Postprocessor):
         cols += [format_column(poses.axes[:, c], VECTOR_DECIMALS) for c in range(3)]
         gotos = ["GOTO/" + ", ".join(row) for row in zip(*cols)]
         feed_text = format_column(np.nan_to_num(feeds), LENGTH_DECIMALS)
-        number = int(post_value(request, "program_number", 1000))
-        tool = int(post_value(request, "tool_number", 1))
-        spindle = float(post_value(request, "spindle", 12000.0))
+        number = int(post_value(request, "program_number"))
+        tool = int(post_value(request, "tool_number"))
+        spindle = float(post_value(request, "spindle"))
         lines = [
             f"PARTNO/{comment_text(request.job_name)[:60]} {number}",
             "UNITS/MM",

@@ -128,7 +128,7 @@ class LinuxcncPost(GcodePost):
     angle_decimals = 5
 
     def opening(self, request):
-        number = int(post_value(request, "program_number", 1000))
+        number = int(post_value(request, "program_number"))
         return [f"(csfc program {number}: {comment_text(request.job_name)})"]
 
     def length_offset(self, tool, tcp, safe):
@@ -151,7 +151,7 @@ class FanucPost(GcodePost):
         return b"%\n" + super().write(request) + b"%\n"
 
     def opening(self, request):
-        number = int(post_value(request, "program_number", 1000))
+        number = int(post_value(request, "program_number"))
         return [f"O{number:04d} ({comment_text(request.job_name).upper()[:32]})"]
 
     def length_offset(self, tool, tcp, safe):

@@ -52,7 +52,7 @@ class HeidenhainPost(Postprocessor):
         f_words = [" R0 FMAX" if r else f" R0 {f}" for r, f in zip(table.rapid.tolist(), feed)]
         moves = [f"L {b}" for b in join_blocks([*xyz.columns(), *rot.columns(), f_words])]
 
-        number = int(post_value(request, "program_number", 1000))
+        number = int(post_value(request, "program_number"))
         tool, spindle = tool_and_spindle(request)
         safe = f"Z{table.safe_z:+.{LENGTH_DECIMALS}f}"
         mode = "part coordinates, M128 TCPM" if tcp else "joint coordinates"

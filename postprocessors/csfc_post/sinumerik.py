@@ -57,7 +57,7 @@ class SinumerikPost(Postprocessor):
         f_mask[idx] = changed_mask(quantized(f_values[idx], FEED_DECIMALS))
         moves = join_blocks([g_words, *xyz.columns(), *ori.columns(), word_column(f_values, FEED_DECIMALS, "F", f_mask)])
 
-        number = int(post_value(request, "program_number", 1000))
+        number = int(post_value(request, "program_number"))
         tool, spindle = tool_and_spindle(request)
         safe = f"Z{table.safe_z:.{LENGTH_DECIMALS}f}"
         machine = poses.kinematics.machine.name if poses.kinematics is not None else "any"

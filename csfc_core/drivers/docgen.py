@@ -1,6 +1,6 @@
 """Generate the reference pages of the docs from the code itself.
 
-``python -m csfc_core.output.docgen docs`` rewrites four pages of ``docs/``:
+``python -m csfc_core.drivers.docgen docs`` rewrites four pages of ``docs/``:
 
 * ``job-file.md``: every job-file key, from :data:`csfc_core.contracts.job.CORE_SECTIONS`
   and the option schemas of csfc's built-in plugins;
@@ -53,7 +53,7 @@ against the job file's folder. Unknown sections and keys are errors (with a
 did-you-mean hint); every error names the file, the field and the reason.
 Units are millimetres and degrees.
 
-This page is generated from the code (`python -m csfc_core.output.docgen docs`).
+This page is generated from the code (`python -m csfc_core.drivers.docgen docs`).
 """
 
 #: Section of the plugin reference for each kind, with the job key that selects it.
@@ -211,7 +211,7 @@ def plugin_reference(registry: Registry) -> str:
     out = [
         "# Built-in plugins\n",
         "Every plugin that csfc itself registers, generated from the registry",
-        "(`python -m csfc_core.output.docgen docs`). `csfc plugins` lists what is installed,",
+        "(`python -m csfc_core.drivers.docgen docs`). `csfc plugins` lists what is installed,",
         "third-party plugins included. The keys each plugin reads are also in the",
         "[job file reference](job-file.md).\n",
     ]
