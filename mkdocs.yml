@@ -52,6 +52,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Concepts: concepts.md
+  - Algorithms: algorithms.md
   - Table 1, measured: table1.md
   - Tutorials:
       - Reproduce Table 1: tutorials/table1.md
