@@ -27,7 +27,7 @@ from csfc_cutters.bull import BullCutter
 from csfc_cutters.flat import FlatCutter
 from _timing import best_time  # benchmarks/_timing.py, beside this script
 
-#: algorithms.md §7 (strip measured as |Y| in the tangent plane, 5-degree sampling).
+#: docs/algorithms.md#lower-bound-on-path-length (strip measured as |Y| in the tangent plane, 5-degree sampling).
 REFERENCE_BOUND = {0.0: 1847.0, 1.0: 1847.0, 2.0: 1848.0, 5.0: 2194.0}
 
 
@@ -102,8 +102,8 @@ def main() -> None:
     out["lower_bound"] = bounds
     out["note"] = (
         "Strip half-widths are arc lengths on the surface section (the same measure for flat, ball and bull "
-        "cutters). The reference (algorithms.md §7) measured the flat-end strip as |Y| in the tangent plane, "
-        "which is narrower on concave flanks, so its bound is about 0.4 % higher."
+        "cutters). The reference (docs/algorithms.md#lower-bound-on-path-length) measured the flat-end strip "
+        "as |Y| in the tangent plane, which is narrower on concave flanks, so its bound is about 0.4 % higher."
     )
     print(json.dumps(out, indent=2))
 

@@ -4,8 +4,8 @@ Runs ``csfc compare`` on the built-in ``unimodal`` example for the paper's
 matrix: iso-parametric and harmonic grids x zigzag and csfc paths. The
 paper's zigzag is "vertical" (tracks along v, i.e. y): the zigzag option
 ``direction = "v"``, and its grid is constrained across the tracks only
-(grid option ``direction = "v"``, algorithms.md: "for a one-direction
-curvilinear zigzag apply only the relevant formula"); ``--same-grid`` gives
+(grid option ``direction = "v"``; a one-direction zigzag applies only one of
+the two insertion formulas, docs/algorithms.md#track-insertion-eqs-2-and-3); ``--same-grid`` gives
 the zigzag cells the SFC's grid instead. Every cell is verified by the job's
 verifier.
 

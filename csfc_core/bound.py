@@ -1,4 +1,4 @@
-"""Lower bound on the length of any tool path that machines a region (algorithms.md §7).
+"""Lower bound on the length of any tool path that machines a region (docs/algorithms.md#lower-bound-on-path-length).
 
 Tracks may be at most ``w_max(x)`` apart, the widest strip over all feed
 directions at ``x``, so the path length per unit surface area is at least

@@ -28,7 +28,7 @@ def kinematic_error(kin: Kinematics, joints_a: FloatArray, joints_b: FloatArray,
     The controller (TCP off) moves the joints linearly from ``joints_a[k]`` to
     ``joints_b[k]``; the tip then follows ``FK(J(t))``. This returns, per
     segment, ``max_t dist(FK(J(t)), [FK(J_a), FK(J_b)])`` over ``samples``
-    interior values of ``t`` (algorithms.md §5.3), in mm.
+    interior values of ``t`` (docs/algorithms.md#kinematic-error-and-point-insertion), in mm.
 
     Parameters
     ----------

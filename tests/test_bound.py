@@ -1,4 +1,4 @@
-"""Lower bound on path length, integral of dA / w_max (algorithms.md §7)."""
+"""Lower bound on path length, integral of dA / w_max (docs/algorithms.md#lower-bound-on-path-length)."""
 
 from __future__ import annotations
 
@@ -106,7 +106,8 @@ def test_example1_bound_is_stable_and_near_the_estimate(example1_bounds):
     assert coarse["lower_bound_mm"] == pytest.approx(finer["lower_bound_mm"], rel=0.005)
     for lead, reported in ((1.0, 1847.0), (5.0, 2194.0)):
         value = example1_bounds[lead]["lower_bound_mm"]
-        # algorithms.md §7 measured the strip as |Y| in the tangent plane; the
+        # docs/algorithms.md#lower-bound-on-path-length: with the strip measured as |Y| in the
+        # tangent plane the bound is 1847 / 2194 mm; the
         # arc length on the surface used here is slightly wider on the concave
         # flanks, so the bound is about 0.4 % lower.
         assert value == pytest.approx(reported, rel=0.01)

@@ -122,7 +122,7 @@ def test_infinite_barrier_on_folded_cells():
 @settings(max_examples=40, deadline=None)
 @given(st.floats(0.05, 20.0), st.integers(0, 10_000))
 def test_conformal_invariance(c, seed):
-    # G -> c G leaves the functional unchanged (algorithms.md §1.1, property 1).
+    # G -> c G leaves the functional unchanged (docs/algorithms.md#conformal-invariance).
     P = perturbed_grid((5, 5), seed=seed)
     m = random_metric((5, 5), seed=seed)
     scaled = Metric(c * m.g11, c * m.g12, c * m.g22)

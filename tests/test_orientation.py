@@ -79,7 +79,7 @@ def test_effective_radius_numbers(lam, om, ratio):
 @settings(max_examples=80, deadline=None)
 @given(rk=st.floats(0.0, 0.99), frac=st.floats(-1.0, 1.0), phi=st.floats(-math.pi / 2, math.pi / 2))
 def test_min_lead_passes_the_chord_test(rk, frac, phi):
-    # algorithms.md §3.3: no gouge iff sin lam >= r k_phi (cos^2 phi cos^2 lam + sin^2 phi)
+    # docs/algorithms.md#gouge-free-lead: no gouge iff sin lam >= r k_phi (cos^2 phi cos^2 lam + sin^2 phi)
     # for every chord direction phi and its normal curvature k_phi <= k_max.
     k_max = rk / R
     lam = float(FLAT.min_lead(k_max))

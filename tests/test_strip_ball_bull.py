@@ -40,7 +40,7 @@ def test_ball_table_of_section_3_4(kappa, expected):
 
 
 def law_of_cosines(Rs, r=R, h=H):
-    """Step-over 2 R arccos(...) of algorithms.md §3.4 (signed radius: > 0 concave)."""
+    """Step-over 2 R arccos(...) of docs/algorithms.md#strip-width-of-a-ball-end (signed radius: > 0 concave)."""
     if Rs < 0:
         Rc = -Rs
         c = ((Rc + r) ** 2 + (Rc + h) ** 2 - r * r) / (2 * (Rc + r) * (Rc + h))

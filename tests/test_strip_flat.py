@@ -1,4 +1,4 @@
-"""Flat-end machining strip (Lee 1998, algorithms.md §3.1): closed forms and properties."""
+"""Flat-end machining strip (Lee 1998, docs/algorithms.md#strip-width-of-a-flat-end): closed forms and properties."""
 
 from __future__ import annotations
 
@@ -50,8 +50,8 @@ def test_closed_form_over_many_leads():
 def test_tilt_makes_the_strip_asymmetric_and_left_is_plus_y():
     # With om > 0 the tool turns from x_l towards y_l, its disc centre moves to -y_l
     # (right), and the lower arc is flatter on the right: the right strip is wider.
-    # (algorithms.md §3.1 quotes the pair as w_l = 1.855, w_r = 1.467: the same
-    # numbers with the sides swapped; tests/test_strip_numeric.py confirms this
+    # (docs/algorithms.md#strip-width-of-a-flat-end: the pair is also quoted as w_l = 1.855,
+    # w_r = 1.467, the same numbers with the sides swapped; tests/test_strip_numeric.py confirms this
     # naming by brute force in 3-D.)
     wl, wr = widths(0.0, 10.0, 20.0)
     assert float(wl) == pytest.approx(1.467, abs=5e-4)

@@ -1,6 +1,6 @@
 """Geometry shared by the built-in cutter models.
 
-Conventions (algorithms.md §3.1, Lee 1998): at a cutter-contact (CC) point the
+Conventions (docs/algorithms.md#local-frame-at-a-contact-point, Lee 1998): at a cutter-contact (CC) point the
 local frame is ``x_l`` = feed projected onto the tangent plane, ``z_l`` = the
 surface normal (towards the tool) and ``y_l = z_l x x_l`` (the *left* side of
 the pass). The tool is rotated by the inclination (lead) ``lam`` about ``y_l``

@@ -11,7 +11,7 @@ closed form,
 
 and the half-width is the arc length on the surface up to the cusp's foot
 (:func:`~csfc_cutters._common.surface_arc`). This is the law-of-cosines
-result of algorithms.md §3.4 (triangle surface centre - ball centre - cusp)
+result of docs/algorithms.md#strip-width-of-a-ball-end (triangle surface centre - ball centre - cusp)
 written without ``R = 1/kappa``, so it is continuous through ``kappa = 0``.
 A cusp above the ball's equator (``Z > r``, a concave radius only slightly
 larger than ``r``) is not on the cutting end: the equator point bounds the

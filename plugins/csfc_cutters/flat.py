@@ -1,4 +1,4 @@
-"""Flat-end cutter: Lee's machining-strip evaluation (algorithms.md §3.1).
+"""Flat-end cutter: Lee's machining-strip evaluation (docs/algorithms.md#strip-width-of-a-flat-end).
 
 The bottom rim of radius ``r`` touches the surface at the CC point; swept
 along the feed it leaves, in the cross-section plane, the lower arc of the
@@ -266,7 +266,7 @@ class FlatCutter(CutterModel):
         """``asin(r k_max)`` for a concave section, 0 if convex, NaN if ``r k_max >= 1``.
 
         The rim then stays above the osculating surface in every direction
-        (algorithms.md §3.3); the tilt does not change that, as ``Rz(om)``
+        (docs/algorithms.md#gouge-free-lead); the tilt does not change that, as ``Rz(om)``
         turns the whole pose about the normal through the CC point.
         """
         rk = self.radius * np.maximum(np.asarray(k_max, dtype=float), 0.0)

@@ -25,7 +25,7 @@ Boundary nodes
 ``boundary = "equidistribute"`` (default) places the nodes of each side so
 that every boundary pair has about the same ``W / T`` and keeps them fixed;
 ``"slide"`` lets them slide along their side during the minimisation (the
-option algorithms.md §1.2 describes); ``"uniform"`` fixes them uniform in
+option docs/algorithms.md#boundary-nodes describes); ``"uniform"`` fixes them uniform in
 arc length. Sliding is slightly better on Example 1 (1260 instead of 1271
 nodes) but at an acute corner the harmonic map's conformal singularity
 (spacing ~ r^(90°/angle)) makes the corner cells grow, which no refinement
@@ -539,7 +539,7 @@ def narrow_direction(domain: Domain, P: FloatArray) -> tuple[FloatArray, FloatAr
 
     The candidates are the two principal directions of the surface (the
     extremes of the normal curvature, hence of the strip width for the
-    cutters of algorithms.md §3); ``T`` is asked of the strip model for a
+    cutters of docs/algorithms.md#machining-strip); ``T`` is asked of the strip model for a
     short chord along each, and the narrower one wins. (For a flat end on a
     concave flank it is the direction of *least* curvature: the lead angle
     the concave curvature forces narrows the strip across a feed along it.)

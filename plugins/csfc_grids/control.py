@@ -12,7 +12,7 @@ pairs are constrained: ``"both"`` for a space-filling curve, ``"xi"`` for
 tracks along eta (neighbouring tracks are xi-neighbours), ``"eta"`` for
 tracks along xi.
 
-Artificial derivatives (algorithms.md §2.1): ``f_u`` grows by ``lambda_plus``
+Artificial derivatives (docs/algorithms.md#artificial-derivatives): ``f_u`` grows by ``lambda_plus``
 at nodes whose xi-neighbours are too far apart (``s_u > 0``) and shrinks by
 ``lambda_minus`` elsewhere, clamped at 0; the same for ``f_v`` with the
 eta-neighbours.

@@ -1,7 +1,7 @@
 """The discrete harmonic (Winslow) grid functional on corner triangles.
 
 Every cell of a structured grid of nodes ``P[i, j] = (x, y)`` is split into
-its four corner triangles (algorithms.md §1.2). At corner ``k`` the two cell
+its four corner triangles (docs/algorithms.md#discrete-functional-on-corner-triangles). At corner ``k`` the two cell
 edges leaving that corner in the xi and eta directions are ``a_k`` and
 ``b_k`` (oriented so that ``J_k = a_k x b_k > 0`` for a right-handed cell) and
 

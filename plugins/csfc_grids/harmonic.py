@@ -1,4 +1,4 @@
-"""The paper's scallop-adapted harmonic grid (Makhanov 2009, §2; algorithms.md §1–2).
+"""The paper's scallop-adapted harmonic grid (Makhanov 2009, §2; docs/algorithms.md#grids).
 
 Algorithm (§2.6), as implemented:
 

@@ -2,7 +2,7 @@
 
 The functional is the discrete Winslow functional (smoothness, the
 ``G = I`` case of :mod:`.functional`) plus the Brackbill–Saltzman weighted
-volume term ``lam_v Σ w J^2`` (algorithms.md §1.3), minimised with the same
+volume term ``lam_v Σ w J^2`` (docs/algorithms.md#brackbill-saltzman-volume-term), minimised with the same
 barrier minimisers and sliding boundary nodes as the harmonic grid. The
 volume term asks for cell areas ``J ∝ 1 / w``; with the default weight
 ``w = (T_ref / T)^2``, ``T`` the narrowest strip at the node and ``T_ref``

@@ -1,6 +1,6 @@
 """Vectorised inverse and forward kinematics of five-axis machines with two rotary axes.
 
-Every chain here is one instance of the same structure (algorithms.md §5.1):
+Every chain here is one instance of the same structure (docs/algorithms.md#tool-axis-of-a-two-rotary-chain):
 a *primary* rotary axis (the one whose angle is undefined when the tool axis
 lies along it, e.g. C of a trunnion table) and a *tilt* axis. With the tool
 fixed along the machine Z axis (table–table) or turned by a head axis, the
@@ -406,7 +406,7 @@ class HeadTable(RotaryKinematics):
     ``J = R_t (P - p) + p + L (t - e_z)`` with ``t = R_h e_z`` the tool
     direction in the machine frame and ``L = pivot_length + tool_length`` the
     distance from the head pivot to the tool tip; at tilt 0 the joints are the
-    tip position. (algorithms.md §5.1, head–table.)
+    tip position. (docs/algorithms.md#head-table-chain.)
     """
 
     offset_keys = ("pivot_length",)
@@ -451,7 +451,7 @@ class XyzbcTrt(TableTable):
 class XyzabTrt(TableTable):
     """Table–table A–B: a B rotary (about Y) carrying an A rotary (about X) with the part.
 
-    This is the chain assumed for the MAHO 600E (algorithms.md §5.2): the
+    This is the chain assumed for the MAHO 600E (docs/algorithms.md#the-maho-600e-chain): the
     machine's chain is not published; the model follows LinuxCNC's Maho 600C
     (``maho600gui``: B table on the main table, angle plate, A rotary with
     the workpiece). ``sense = -1`` on both axes with ``p' = p + d, d' = -d``
