@@ -133,7 +133,7 @@ def example1_pipeline(machines: list[str]) -> dict:
     refinement really inserts per metre of cutting path, and its inverse kinematics + LinuxCNC rate."""
     from csfc_core.contracts.job import load_job_text
     from csfc_core.stages.kinematic_error import limit_kinematic_error
-    from csfc_core.stages.orientation import Orienter, OrientOptions, orient_path
+    from csfc_orient.gouge_free import Orienter, OrientOptions, orient_path
     from csfc_core.drivers.steps import make_grid, make_path, prepare
     from csfc_core.contracts.registry import default_registry
     from pathlib import Path

@@ -1,8 +1,11 @@
 """csfc: five-axis finishing tool paths on scallop-adapted curvilinear grids.
 
-The core defines the data model and the plugin interfaces; every concrete
-surface, cutter, grid generator, path strategy, machine, postprocessor and
-verifier is a plugin registered through the ``csfc.plugins`` entry points.
+The core defines the data model and the plugin interfaces (``contracts``), the
+stage logic every plugin combination shares (``stages``), output files
+(``output``) and the pipeline, compare, sweep and command line (``drivers``);
+every concrete surface, cutter, grid generator, path strategy, orientation
+policy, machine, postprocessor and verifier is a plugin registered through the
+``csfc.plugins`` entry points.
 """
 
 from importlib.metadata import PackageNotFoundError, version

@@ -114,10 +114,10 @@ def test_the_checks_see_imports():
     assert "csfc_core.contracts.errors" in imports(
         "csfc_core.drivers.steps", MODULES["csfc_core.drivers.steps"], module_level_only=True
     )
-    assert "csfc_core.stages.orientation" in imports(
+    assert "csfc_core.stages.kinematic_error" in imports(
         "csfc_core.drivers.steps", MODULES["csfc_core.drivers.steps"], module_level_only=False
     )
-    assert "csfc_core.stages.orientation" not in imports(
+    assert "csfc_core.stages.kinematic_error" not in imports(
         "csfc_core.drivers.steps", MODULES["csfc_core.drivers.steps"], module_level_only=True
     )
 

@@ -9,7 +9,7 @@ import pytest
 from csfc_core.contracts.errors import InputError
 from csfc_core.stages.kinematic_error import kinematic_error, limit_kinematic_error
 from csfc_core.contracts.model import MoveKind, Toolpath
-from csfc_core.stages.orientation import Orienter, OrientOptions, orient_path
+from csfc_orient.gouge_free import Orienter, OrientOptions, orient_path
 from csfc_core.contracts.region import Region
 from csfc_core.contracts.registry import default_registry
 from csfc_core.stages.strip import ScallopStrip

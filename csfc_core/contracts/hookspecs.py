@@ -70,6 +70,15 @@ def csfc_register_paths(registry: "KindRegistry") -> None:
 
 
 @hookspec
+def csfc_register_orientations(registry: "KindRegistry") -> None:
+    """Register orientation policies (:class:`~csfc_core.contracts.interfaces.OrientationPolicy`).
+
+    Selected by ``[orientation] policy``; turns the CC path into a CL path (tool
+    tip and axis per point) between the path and the post, like a CAM dressup.
+    """
+
+
+@hookspec
 def csfc_register_machines(registry: "KindRegistry") -> None:
     """Register machine models (:class:`~csfc_core.contracts.interfaces.MachineModel`).
 

@@ -1,9 +1,10 @@
 """The plugin interfaces: one small abstract class per plugin kind.
 
 csfc_core knows these interfaces and nothing else: every concrete surface,
-cutter, grid generator, path strategy, machine, postprocessor and verifier
-lives in a plugin package and is registered through the ``csfc.plugins``
-entry-point group (see :mod:`csfc_core.contracts.hookspecs`).
+cutter, grid generator, path strategy, orientation policy, machine,
+postprocessor and verifier lives in a plugin package and is registered through
+the ``csfc.plugins`` entry-point group (see :mod:`csfc_core.contracts.hookspecs`;
+which hook registers which kind is the table :data:`csfc_core.contracts.kinds.KINDS`).
 
 Every plugin class has a ``name`` (what a job file writes), a one-line
 ``description`` and an ``options`` :class:`~csfc_core.contracts.schema.Schema` that
@@ -21,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from csfc_core.contracts.geometry import Surface
-from csfc_core.contracts.model import Cutter, Grid, Machine, Toolpath
+from csfc_core.contracts.model import Cutter, Grid, Machine, Poses, Toolpath
 from csfc_core.contracts.schema import Schema
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -201,6 +202,41 @@ class PathStrategy(Plugin):
     @abstractmethod
     def plan(self, request: PathRequest) -> Toolpath:
         """Return the ordered tool path of CC points (orientation not yet set)."""
+
+
+# --------------------------------------------------------------- orientation
+@dataclass
+class OrientRequest:
+    """A CC path with everything an orientation policy may use."""
+
+    surface: Surface
+    region: "Region"
+    strip: StripModel
+    cutter: CutterModel
+    toolpath: Toolpath
+    options: dict[str, Any]
+    #: Deepest allowed penetration of the tool body into the surface (mm).
+    gouge_tolerance: float
+    progress: Progress = no_progress
+    source: str = "job"
+
+
+class OrientationPolicy(Plugin):
+    """Turns a CC path into a CL path: tool tip and axis per point (a *dressup* between path and post).
+
+    One instance serves one job: :meth:`orient` runs first, and :meth:`pose`
+    then orients CC points that later stages add (the kinematic-error stage
+    splits segments) exactly as :meth:`orient` would have.
+    """
+
+    @abstractmethod
+    def orient(self, request: OrientRequest) -> Toolpath:
+        """Return the path with ``tips``, ``axes``, ``lead_rad`` and ``tilt_rad`` for every point
+        (it may insert points, e.g. to turn the axis gradually)."""
+
+    @abstractmethod
+    def pose(self, uv: FloatArray, feed: FloatArray) -> Poses:
+        """Poses of CC points ``uv`` (N, 2) with 3-D feed directions (N, 3), after :meth:`orient`."""
 
 
 # ------------------------------------------------------------------ machines

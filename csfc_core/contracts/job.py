@@ -131,9 +131,11 @@ CORE_SECTIONS: dict[str, Section] = {
         ),
         Section(
             "orientation",
-            "Tool orientation relative to the local feed direction and surface normal.",
+            "Tool orientation relative to the local feed direction and surface normal. `policy` selects "
+            "the orientation plugin (a dressup between path and post); its options follow.",
             Schema(
                 [
+                    Option("policy", STRING, "Orientation plugin name, e.g. `gouge-free`.", "gouge-free"),
                     Option(
                         "lead",
                         NUMBER,
@@ -151,21 +153,6 @@ CORE_SECTIONS: dict[str, Section] = {
                         False,
                     ),
                     Option(
-                        "max_axis_step",
-                        NUMBER,
-                        "Largest change of the tool axis between consecutive points; where a turn of the "
-                        "path would exceed it, intermediate orientations are inserted.",
-                        3.0,
-                        unit="deg",
-                        gt=0,
-                    ),
-                    Option(
-                        "gouge_check",
-                        BOOLEAN,
-                        "Check every pose's tool body against the surface near it and re-tilt poses that gouge.",
-                        True,
-                    ),
-                    Option(
                         "gouge_tolerance",
                         NUMBER,
                         "Deepest allowed penetration of the tool body into the surface in the global gouge "
@@ -173,18 +160,11 @@ CORE_SECTIONS: dict[str, Section] = {
                         unit="mm",
                         gt=0,
                     ),
-                    Option(
-                        "max_lead",
-                        NUMBER,
-                        "Largest lead the automatic re-tilt may use before the job fails.",
-                        45.0,
-                        unit="deg",
-                        gt=0,
-                        lt=90,
-                    ),
                 ],
                 check=_check_orientation,
             ),
+            plugin_key="policy",
+            plugin_kind="orientation",
         ),
         Section(
             "grid",

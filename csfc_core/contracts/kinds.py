@@ -20,6 +20,7 @@ from csfc_core.contracts.interfaces import (
     ExampleJob,
     GridGenerator,
     MachineModel,
+    OrientationPolicy,
     PathStrategy,
     Postprocessor,
     SurfaceLoader,
@@ -36,6 +37,10 @@ class PluginKind:
     base: type
     #: The hook (in :mod:`csfc_core.contracts.hookspecs`) that registers them.
     hook: str
+    #: Heading of the kind in the docs.
+    title: str
+    #: Where a user selects one, as the docs say it.
+    selected_by: str
     #: True when the hook registers instances rather than classes (example jobs).
     instances: bool = False
 
@@ -49,13 +54,20 @@ class PluginKind:
 KINDS: dict[str, PluginKind] = {
     kind.name: kind
     for kind in (
-        PluginKind("surface", SurfaceLoader, "csfc_register_surfaces"),
-        PluginKind("cutter", CutterModel, "csfc_register_cutters"),
-        PluginKind("grid", GridGenerator, "csfc_register_grids"),
-        PluginKind("path", PathStrategy, "csfc_register_paths"),
-        PluginKind("machine", MachineModel, "csfc_register_machines"),
-        PluginKind("post", Postprocessor, "csfc_register_posts"),
-        PluginKind("verifier", Verifier, "csfc_register_verifiers"),
-        PluginKind("example", ExampleJob, "csfc_register_examples", instances=True),
+        PluginKind("surface", SurfaceLoader, "csfc_register_surfaces", "Surfaces", "`[surface] kind`"),
+        PluginKind("cutter", CutterModel, "csfc_register_cutters", "Cutters", "`[cutter] kind`"),
+        PluginKind("grid", GridGenerator, "csfc_register_grids", "Grid generators", "`[grid] generator`"),
+        PluginKind("path", PathStrategy, "csfc_register_paths", "Path strategies", "`[path] strategy`"),
+        PluginKind(
+            "orientation", OrientationPolicy, "csfc_register_orientations", "Orientation policies",
+            "`[orientation] policy`",
+        ),
+        PluginKind("machine", MachineModel, "csfc_register_machines", "Machines", "`[machine] model`"),
+        PluginKind("post", Postprocessor, "csfc_register_posts", "Postprocessors", "`[post] formats`"),
+        PluginKind("verifier", Verifier, "csfc_register_verifiers", "Verifiers", "`[verify] verifier`"),
+        PluginKind(
+            "example", ExampleJob, "csfc_register_examples", "Example jobs",
+            "`csfc example NAME`, `csfc run NAME`", instances=True,
+        ),
     )
 }

@@ -56,18 +56,6 @@ Units are millimetres and degrees.
 This page is generated from the code (`python -m csfc_core.drivers.docgen docs`).
 """
 
-#: Section of the plugin reference for each kind, with the job key that selects it.
-KIND_TITLES = {
-    "surface": ("Surfaces", "`[surface] kind`"),
-    "cutter": ("Cutters", "`[cutter] kind`"),
-    "grid": ("Grid generators", "`[grid] generator`"),
-    "path": ("Path strategies", "`[path] strategy`"),
-    "machine": ("Machines", "`[machine] model`"),
-    "post": ("Postprocessors", "`[post] formats`"),
-    "verifier": ("Verifiers", "`[verify] verifier`"),
-    "example": ("Example jobs", "`csfc example NAME`, `csfc run NAME`"),
-}
-
 
 # ------------------------------------------------------------------ helpers
 def type_name(value_type: ValueType) -> str:
@@ -216,9 +204,9 @@ def plugin_reference(registry: Registry) -> str:
         "[job file reference](job-file.md).\n",
     ]
     for kind in KINDS:
-        title, selector = KIND_TITLES[kind]
-        out.append(f"## {title}\n")
-        out.append(f"Selected by {selector}; base class `{KINDS[kind].base.__name__}`.\n")
+        spec = KINDS[kind]
+        out.append(f"## {spec.title}\n")
+        out.append(f"Selected by {spec.selected_by}; base class `{spec.base.__name__}`.\n")
         for reg in builtin(registry, kind):
             target = reg.load()
             out.append(f"### `{reg.name}`\n")

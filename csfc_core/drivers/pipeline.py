@@ -55,8 +55,9 @@ STAGES: tuple[Stage, ...] = (
     Stage("path", "path", "path.strategy", steps.path_stage,
           "Order the grid into one CC tool path (zigzag, spiral, Hilbert, adaptive SFC, CSFC).",
           report=("path",), writes=("toolpath.csv", "toolpath.png")),
-    Stage("orient", None, "orientation", steps.orient_stage,
-          "Lead and tilt per point, smooth axis changes at turns, the global gouge check: the CL path.",
+    Stage("orient", "orientation", "orientation.policy", steps.orient_stage,
+          "The orientation policy turns the CC path into the CL path: tool tip and axis per point "
+          "(built in: lead from the strip model, gradual axis turns, global gouge check).",
           report=("orientation", "cl_path", "machining_time")),
     Stage("kinematics", "machine", "machine.model", steps.kinematics_stage,
           "Inverse kinematics of the machine; points added where joint interpolation would leave the "

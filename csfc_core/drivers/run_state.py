@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from csfc_core.contracts.geometry import Surface
-from csfc_core.contracts.interfaces import CutterModel, Kinematics, Progress, StripModel, no_progress
+from csfc_core.contracts.interfaces import CutterModel, Kinematics, OrientationPolicy, Progress, StripModel, no_progress
 from csfc_core.contracts.job import Job
 from csfc_core.contracts.model import Grid, Toolpath
 from csfc_core.contracts.region import Region
@@ -20,8 +20,6 @@ from csfc_core.output.files import OutputSet
 
 if TYPE_CHECKING:  # pragma: no cover
     from numpy.typing import NDArray
-
-    from csfc_core.stages.orientation import Orienter
 
 
 @dataclass
@@ -54,7 +52,8 @@ class RunState:
     grid: Grid | None = None
     #: The CC path after ``path``; the CL path (tips and axes) after ``orient``.
     path: Toolpath | None = None
-    orienter: "Orienter | None" = None
+    #: The job's orientation policy, after ``orient`` (later stages orient the points they add with it).
+    orientation: OrientationPolicy | None = None
     kinematics: Kinematics | None = None
     joints: "NDArray | None" = None
     report: dict[str, Any] = field(default_factory=dict)

@@ -19,6 +19,7 @@ from csfc_core.contracts.interfaces import (
     GridRequest,
     Kinematics,
     LoadContext,
+    OrientRequest,
     PathRequest,
     PostRequest,
     Progress,
@@ -210,26 +211,24 @@ def path_stage(state: RunState) -> None:
 
 
 def orient_stage(state: RunState) -> None:
-    """Lead and tilt per point, smooth axis changes at turns, the global gouge check."""
-    from csfc_core.stages.orientation import Orienter, OrientOptions, orient_path
-
+    """The job's orientation policy (``[orientation] policy``) turns the CC path into the CL path."""
     job = state.job
-    o = job["orientation"]
-    options = OrientOptions(
-        max_axis_step_deg=o["max_axis_step"],
-        gouge_check=o["gouge_check"],
-        gouge_tolerance_mm=job.gouge_tolerance,
-        max_lead_deg=o["max_lead"],
+    policy = state.orientation = state.registry.load("orientation", job.plugin_name("orientation"))()
+    request = OrientRequest(
+        surface=state.surface,
+        region=state.region,
+        strip=state.strip,
+        cutter=state.cutter,
+        toolpath=state.path,
+        options=job.plugin_options("orientation"),
+        gouge_tolerance=job.gouge_tolerance,
+        progress=state.progress,
+        source=job.source,
     )
     try:
-        state.orienter = Orienter(state.surface, state.strip, state.cutter, options, job.source, state.region)
-        oriented = orient_path(
-            state.path, state.surface, state.region, state.strip, state.cutter, options,
-            source=job.source, orienter=state.orienter,
-        )
+        oriented = state.path = policy.orient(request)
     except InputError as exc:
         raise exc.located(source=job.source) from None
-    state.path = oriented
     state.report["orientation"] = {
         "orientation_points_added": int(oriented.info.get("orientation_points_added", 0)),
         "retilted_poses": int(oriented.info.get("retilted_poses", 0)),
@@ -245,7 +244,7 @@ def kinematics_stage(state: RunState) -> None:
     try:
         kin = state.kinematics = build_kinematics(state.setup, state.registry)
         state.path, state.joints, kin_report = limit_kinematic_error(
-            state.path, kin, state.orienter, job.kinematic_tolerance
+            state.path, kin, state.orientation, job.kinematic_tolerance
         )
     except InputError as exc:
         raise exc.located(source=job.source) from None

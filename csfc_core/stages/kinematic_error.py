@@ -11,16 +11,13 @@ says how many segments still exceed it.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from csfc_core.contracts.interfaces import Kinematics
+from csfc_core.contracts.interfaces import Kinematics, OrientationPolicy
 from csfc_core.contracts.model import MoveKind, Toolpath
-
-if TYPE_CHECKING:  # pragma: no cover
-    from csfc_core.stages.orientation import Orienter
 
 FloatArray = NDArray[np.float64]
 
@@ -72,7 +69,7 @@ def _unit(v: FloatArray) -> FloatArray:
     return v / np.where(n > 0, n, 1.0)
 
 
-def _midpoints(path: Toolpath, seg: NDArray[np.int_], orienter: "Orienter") -> dict[str, FloatArray]:
+def _midpoints(path: Toolpath, seg: NDArray[np.int_], orienter: OrientationPolicy) -> dict[str, FloatArray]:
     """New rows between points ``seg`` and ``seg + 1``: on the surface where both ends are."""
     a, b = seg, seg + 1
     uv = 0.5 * (path.uv[a] + path.uv[b])
@@ -108,7 +105,7 @@ def _insert_after(path: Toolpath, seg: NDArray[np.int_], rows: dict[str, FloatAr
 
 
 def limit_kinematic_error(
-    path: Toolpath, kin: Kinematics, orienter: "Orienter", tolerance: float, *, max_levels: int = 10, samples: int = 12
+    path: Toolpath, kin: Kinematics, orienter: OrientationPolicy, tolerance: float, *, max_levels: int = 10, samples: int = 12
 ) -> tuple[Toolpath, FloatArray, dict[str, Any]]:
     """Insert points until joint interpolation stays within ``tolerance`` (mm).
 

@@ -25,7 +25,7 @@ current tree, and recompute the MST"; the best tree seen is kept
 (:func:`.cover_merge.cover_and_merge`). On the paper's Example 1 this cuts
 the turns of the iso-parametric 60 x 60 CSFC from 640 to 118 at the same
 length, because its flat parts have many equally short trees. Rotary-axis
-travel will enter the same cost once the kinematics stage exists.
+travel is not in this cost yet (the path is planned before orientation).
 """
 
 from __future__ import annotations

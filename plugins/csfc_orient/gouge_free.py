@@ -28,22 +28,66 @@ from scipy.spatial import cKDTree
 
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.geometry import Surface
-from csfc_core.contracts.interfaces import CutterModel, StripModel
+from csfc_core.contracts.interfaces import CutterModel, OrientationPolicy, OrientRequest, StripModel
 from csfc_core.contracts.model import Cutter, MoveKind, Poses, Toolpath
 from csfc_core.contracts.region import Region
+from csfc_core.contracts.schema import BOOLEAN, NUMBER, Option, Schema
 
 FloatArray = NDArray[np.float64]
 
 
+#: The ``[orientation]`` keys of this policy (besides the core's lead, tilt, fixed_lead, gouge_tolerance).
+OPTIONS = Schema(
+    [
+        Option(
+            "max_axis_step",
+            NUMBER,
+            "Largest change of the tool axis between consecutive points; where a turn of the "
+            "path would exceed it, intermediate orientations are inserted.",
+            3.0,
+            unit="deg",
+            gt=0,
+        ),
+        Option(
+            "gouge_check",
+            BOOLEAN,
+            "Check every pose's tool body against the surface near it and re-tilt poses that gouge.",
+            True,
+        ),
+        Option(
+            "max_lead",
+            NUMBER,
+            "Largest lead the automatic re-tilt may use before the job fails.",
+            45.0,
+            unit="deg",
+            gt=0,
+            lt=90,
+        ),
+    ]
+)
+_DEFAULTS = OPTIONS.defaults()
+
+
 @dataclass(frozen=True)
 class OrientOptions:
-    """Orientation settings (from ``[orientation]``), in degrees and mm."""
+    """Orientation settings (from ``[orientation]``), in degrees and mm; defaults from :data:`OPTIONS`."""
 
-    max_axis_step_deg: float = 3.0
-    gouge_check: bool = True
+    max_axis_step_deg: float = _DEFAULTS["max_axis_step"]
+    gouge_check: bool = _DEFAULTS["gouge_check"]
     gouge_tolerance_mm: float = 0.005
+    #: Lead added per re-tilt step of a gouging pose.
     retilt_step_deg: float = 1.0
-    max_lead_deg: float = 45.0
+    max_lead_deg: float = _DEFAULTS["max_lead"]
+
+    @classmethod
+    def from_request(cls, request: OrientRequest) -> "OrientOptions":
+        o = request.options
+        return cls(
+            max_axis_step_deg=o["max_axis_step"],
+            gouge_check=o["gouge_check"],
+            gouge_tolerance_mm=request.gouge_tolerance,
+            max_lead_deg=o["max_lead"],
+        )
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -330,3 +374,33 @@ def _orient_air_moves(path: Toolpath, on: NDArray[np.bool_], T: FloatArray, A: F
     src = np.where(use_prev, prev_on[air], next_on[air])
     A[air] = A[src]
     T[air] = path.points[air] + (T[src] - path.points[src])
+
+
+class GougeFreeOrientation(OrientationPolicy):
+    """Lead ``max(lead, lambda_min)`` from the strip model, the axis turned gradually at turns, and a
+    global gouge check of the tool body that re-tilts gouging poses.
+
+    The local curvature test behind ``lambda_min`` looks only at the osculating section; the global
+    check samples the surface near every pose and raises the lead where the tool body would still
+    cut into it, up to ``max_lead``; past that the job fails naming the place.
+    """
+
+    name = "gouge-free"
+    description = "Lead from the strip model, gradual axis turns, global gouge check with re-tilt"
+    options = OPTIONS
+
+    def __init__(self) -> None:
+        self._orienter: Orienter | None = None
+
+    def orient(self, request: OrientRequest) -> Toolpath:
+        options = OrientOptions.from_request(request)
+        self._orienter = Orienter(request.surface, request.strip, request.cutter, options, request.source, request.region)
+        return orient_path(
+            request.toolpath, request.surface, request.region, request.strip, request.cutter, options,
+            source=request.source, orienter=self._orienter,
+        )
+
+    def pose(self, uv: FloatArray, feed: FloatArray) -> Poses:
+        if self._orienter is None:
+            raise RuntimeError("orient() must run before pose()")
+        return self._orienter.pose(uv, feed)
