@@ -61,7 +61,7 @@ A 4x4 grid with unit weights gives one cycle through all 16 vertices:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Sequence
 
 import numpy as np
@@ -158,6 +158,158 @@ def _check_inputs(mask: BoolArray, w_xi: FloatArray, w_eta: FloatArray) -> tuple
     return mask, w_xi, w_eta
 
 
+@dataclass
+class _Padded:
+    """The vertex grid padded to even sizes, so that 2x2 blocks tile it exactly."""
+
+    N: int
+    M: int
+    all_real: bool
+    R: BoolArray  # (N, M) real vertices
+    WX: FloatArray  # (N - 1, M) weights along i, 0 at virtual vertices
+    WE: FloatArray  # (N, M - 1) weights along j, 0 at virtual vertices
+
+
+def _pad(mask: BoolArray, w_xi: FloatArray, w_eta: FloatArray, a0: int, b0: int) -> _Padded:
+    """Embed the input at offset ``(a0, b0)``; virtual vertices get weight-0 edges."""
+    n, m = mask.shape
+    N = a0 + n + ((a0 + n) % 2)
+    M = b0 + m + ((b0 + m) % 2)
+    if (N, M) == (n, m) and mask.all():
+        return _Padded(N, M, True, mask, w_xi, w_eta)
+    R = np.zeros((N, M), bool)
+    R[a0 : a0 + n, b0 : b0 + m] = mask
+    WX = np.zeros((N - 1, M))
+    WE = np.zeros((N, M - 1))
+    WX[a0 : a0 + n - 1, b0 : b0 + m] = w_xi
+    WE[a0 : a0 + n, b0 : b0 + m - 1] = w_eta
+    # Edges that touch a virtual vertex are not machined: weight 0 (where, not *: NaN outside).
+    WX = np.where(R[:-1, :] & R[1:, :], WX, 0.0)
+    WE = np.where(R[:, :-1] & R[:, 1:], WE, 0.0)
+    return _Padded(N, M, False, R, WX, WE)
+
+
+@dataclass
+class _Blocks:
+    """Vertex ids and the 2x2 blocks that keep a real vertex (the dual nodes)."""
+
+    idx: IntArray  # (N, M) flat vertex ids
+    real: BoolArray  # (N/2, M/2) block has a real vertex
+    node: IntArray  # (N/2, M/2) dual node of the block, -1 if deleted
+    full: bool  # no block deleted: the selections below can be skipped
+    n_nodes: int
+
+
+def _blocks(pad: _Padded) -> _Blocks:
+    """Number vertices and surviving blocks; a block without a real vertex has no circuit."""
+    N, M = pad.N, pad.M
+    NB, MB = N // 2, M // 2
+    # 32-bit ids halve the memory traffic of the gathers and scatters below.
+    ids = np.int32 if N * M < 2**31 - 1 else np.int64
+    idx = np.arange(N * M, dtype=ids).reshape(N, M)
+    if pad.all_real:
+        block_real = np.ones((NB, MB), bool)
+        node = np.arange(NB * MB, dtype=ids).reshape(NB, MB)
+    else:
+        block_real = pad.R.reshape(NB, 2, MB, 2).any(axis=(1, 3))
+        node = np.full((NB, MB), -1, dtype=ids)
+        node[block_real] = np.arange(int(block_real.sum()), dtype=ids)
+    return _Blocks(idx, block_real, node, bool(block_real.all()), int(block_real.sum()))
+
+
+def _circuits(pad: _Padded, blocks: _Blocks) -> tuple[IntArray, FloatArray]:
+    """Flat successor array and out-edge weights of the initial 4-cycles (the cover)."""
+    idx, WX, WE = blocks.idx, pad.WX, pad.WE
+    # Counter-clockwise circuits in (i, j): (0,0) -> (1,0) -> (1,1) -> (0,1) -> (0,0).
+    succ0 = np.full((pad.N, pad.M), -1, dtype=idx.dtype)
+    w0 = np.zeros((pad.N, pad.M))
+    succ0[0::2, 0::2], w0[0::2, 0::2] = idx[1::2, 0::2], WX[0::2, 0::2]  # down the side j = 2J
+    succ0[1::2, 0::2], w0[1::2, 0::2] = idx[1::2, 1::2], WE[1::2, 0::2]  # along the side i = 2I + 1
+    succ0[1::2, 1::2], w0[1::2, 1::2] = idx[0::2, 1::2], WX[0::2, 1::2]  # up the side j = 2J + 1
+    succ0[0::2, 1::2], w0[0::2, 1::2] = idx[0::2, 0::2], WE[0::2, 0::2]  # back along i = 2I
+    if not blocks.full:
+        b2 = np.repeat(np.repeat(blocks.real, 2, axis=0), 2, axis=1)
+        succ0[~b2] = -1
+        w0[~b2] = 0.0
+    return succ0.ravel(), w0.ravel()
+
+
+@dataclass
+class _Merges:
+    """The dual edges of one direction (fields as in :class:`Cover`)."""
+
+    a: IntArray
+    b: IntArray
+    p: IntArray
+    q: IntArray
+    r: IntArray
+    s: IntArray
+    w_ps: FloatArray
+    w_rq: FloatArray
+    cost: FloatArray
+
+
+def _pick(x: NDArray, sel: BoolArray | None) -> NDArray:
+    """Flatten, or keep the merges between surviving blocks; a full cover skips the gather."""
+    return x.ravel() if sel is None else x[sel]
+
+
+def _j_merges(pad: _Padded, blocks: _Blocks) -> _Merges:
+    """Merges of A = (I, J) and B = (I, J + 1): e = A's side j = 2J+1, f = B's side j = 2J+2."""
+    idx, node, WX, WE = blocks.idx, blocks.node, pad.WX, pad.WE
+    sel = None if blocks.full else blocks.real[:, :-1] & blocks.real[:, 1:]
+    w_ps, w_rq = _pick(WE[1::2, 1::2], sel), _pick(WE[0::2, 1::2], sel)
+    return _Merges(
+        a=_pick(node[:, :-1], sel),
+        b=_pick(node[:, 1:], sel),
+        p=_pick(idx[1::2, 1:-1:2], sel),
+        q=_pick(idx[0::2, 1:-1:2], sel),
+        r=_pick(idx[0::2, 2::2], sel),
+        s=_pick(idx[1::2, 2::2], sel),
+        w_ps=w_ps,
+        w_rq=w_rq,
+        cost=w_ps + w_rq - _pick(WX[0::2, 1:-1:2], sel) - _pick(WX[0::2, 2::2], sel),
+    )
+
+
+def _i_merges(pad: _Padded, blocks: _Blocks) -> _Merges:
+    """Merges of A = (I, J) and B = (I + 1, J): e = A's side i = 2I+1, f = B's side i = 2I+2."""
+    idx, node, WX, WE = blocks.idx, blocks.node, pad.WX, pad.WE
+    sel = None if blocks.full else blocks.real[:-1, :] & blocks.real[1:, :]
+    w_ps, w_rq = _pick(WX[1::2, 0::2], sel), _pick(WX[1::2, 1::2], sel)
+    return _Merges(
+        a=_pick(node[:-1, :], sel),
+        b=_pick(node[1:, :], sel),
+        p=_pick(idx[1:-1:2, 0::2], sel),
+        q=_pick(idx[1:-1:2, 1::2], sel),
+        r=_pick(idx[2::2, 1::2], sel),
+        s=_pick(idx[2::2, 0::2], sel),
+        w_ps=w_ps,
+        w_rq=w_rq,
+        cost=w_ps + w_rq - _pick(WE[1:-1:2, 0::2], sel) - _pick(WE[2::2, 0::2], sel),
+    )
+
+
+def _concat(j: _Merges, i: _Merges) -> _Merges:
+    """All dual edges, the j-merges first: :class:`Cover` numbers them ``[0, n_j)``."""
+    return _Merges(**{f.name: np.concatenate((getattr(j, f.name), getattr(i, f.name))) for f in fields(_Merges)})
+
+
+def _boundary_counts(real: BoolArray, succ0: IntArray, merges: _Merges) -> tuple[IntArray, int]:
+    """Real-virtual cycle edges: each merge's change and the circuits' total.
+
+    Half their number is the number of pieces, so they rank the trees first.
+    """
+
+    def crossing(x: IntArray, y: IntArray) -> IntArray:
+        return (real[x] != real[y]).astype(np.int64)
+
+    m = merges
+    d_boundary = crossing(m.p, m.s) + crossing(m.r, m.q) - crossing(m.p, m.q) - crossing(m.r, m.s)
+    present = np.flatnonzero(succ0 >= 0)
+    return d_boundary, int(np.count_nonzero(real[present] != real[succ0[present]]))
+
+
 def build_cover(mask: BoolArray, w_xi: FloatArray, w_eta: FloatArray, phase: tuple[int, int] = (0, 0)) -> Cover:
     """Pad, cover with 2x2 circuits and build the dual graph with merge costs.
 
@@ -173,106 +325,40 @@ def build_cover(mask: BoolArray, w_xi: FloatArray, w_eta: FloatArray, phase: tup
         Shift of the 2x2 partition: one virtual row (column) is prepended.
     """
     mask, w_xi, w_eta = _check_inputs(mask, w_xi, w_eta)
-    n, m = mask.shape
     a0, b0 = int(phase[0]), int(phase[1])
-    N = a0 + n + ((a0 + n) % 2)
-    M = b0 + m + ((b0 + m) % 2)
-    all_real = bool((N, M) == (n, m) and mask.all())
-    if all_real:
-        R, WX, WE = mask, w_xi, w_eta
+    pad = _pad(mask, w_xi, w_eta, a0, b0)
+    blocks = _blocks(pad)
+    succ0, w0 = _circuits(pad, blocks)
+    j = _j_merges(pad, blocks)
+    m = _concat(j, _i_merges(pad, blocks))
+    real = pad.R.ravel()
+    if pad.all_real:
+        d_boundary, circuit_boundary = np.zeros(len(m.p), dtype=np.int64), 0
     else:
-        R = np.zeros((N, M), bool)
-        R[a0 : a0 + n, b0 : b0 + m] = mask
-        WX = np.zeros((N - 1, M))
-        WE = np.zeros((N, M - 1))
-        WX[a0 : a0 + n - 1, b0 : b0 + m] = w_xi
-        WE[a0 : a0 + n, b0 : b0 + m - 1] = w_eta
-        # Edges that touch a virtual vertex are not machined: weight 0 (where, not *: NaN outside).
-        WX = np.where(R[:-1, :] & R[1:, :], WX, 0.0)
-        WE = np.where(R[:, :-1] & R[:, 1:], WE, 0.0)
-
-    NB, MB = N // 2, M // 2
-    # 32-bit ids halve the memory traffic of the gathers and scatters below.
-    ids = np.int32 if N * M < 2**31 - 1 else np.int64
-    idx = np.arange(N * M, dtype=ids).reshape(N, M)
-    if all_real:
-        block_real = np.ones((NB, MB), bool)
-        node = np.arange(NB * MB, dtype=ids).reshape(NB, MB)
-    else:
-        block_real = R.reshape(NB, 2, MB, 2).any(axis=(1, 3))
-        node = np.full((NB, MB), -1, dtype=ids)
-        node[block_real] = np.arange(int(block_real.sum()), dtype=ids)
-    full = bool(block_real.all())
-    n_nodes = int(block_real.sum())
-
-    # Counter-clockwise circuits in (i, j): (0,0) -> (1,0) -> (1,1) -> (0,1) -> (0,0).
-    succ0 = np.full((N, M), -1, dtype=ids)
-    w0 = np.zeros((N, M))
-    succ0[0::2, 0::2], w0[0::2, 0::2] = idx[1::2, 0::2], WX[0::2, 0::2]  # down the side j = 2J
-    succ0[1::2, 0::2], w0[1::2, 0::2] = idx[1::2, 1::2], WE[1::2, 0::2]  # along the side i = 2I + 1
-    succ0[1::2, 1::2], w0[1::2, 1::2] = idx[0::2, 1::2], WX[0::2, 1::2]  # up the side j = 2J + 1
-    succ0[0::2, 1::2], w0[0::2, 1::2] = idx[0::2, 0::2], WE[0::2, 0::2]  # back along i = 2I
-    if not full:
-        b2 = np.repeat(np.repeat(block_real, 2, axis=0), 2, axis=1)
-        succ0[~b2] = -1
-        w0[~b2] = 0.0
-    succ0, w0 = succ0.ravel(), w0.ravel()
-    Rf = R.ravel()
-    circuit_length = float(w0.sum())
-
-    def pick(x: NDArray, sel: BoolArray | None) -> NDArray:
-        return x.ravel() if sel is None else x[sel]
-
-    # j-merges: A = (I, J), B = (I, J + 1); e = A's side j = 2J+1, f = B's side j = 2J+2.
-    sel = None if full else block_real[:, :-1] & block_real[:, 1:]
-    pj, qj = pick(idx[1::2, 1:-1:2], sel), pick(idx[0::2, 1:-1:2], sel)
-    rj, sj = pick(idx[0::2, 2::2], sel), pick(idx[1::2, 2::2], sel)
-    wps_j, wrq_j = pick(WE[1::2, 1::2], sel), pick(WE[0::2, 1::2], sel)
-    cj = wps_j + wrq_j - pick(WX[0::2, 1:-1:2], sel) - pick(WX[0::2, 2::2], sel)
-    aj, bj = pick(node[:, :-1], sel), pick(node[:, 1:], sel)
-    # i-merges: A = (I, J), B = (I + 1, J); e = A's side i = 2I+1, f = B's side i = 2I+2.
-    sel = None if full else block_real[:-1, :] & block_real[1:, :]
-    pi, qi = pick(idx[1:-1:2, 0::2], sel), pick(idx[1:-1:2, 1::2], sel)
-    ri, si = pick(idx[2::2, 1::2], sel), pick(idx[2::2, 0::2], sel)
-    wps_i, wrq_i = pick(WX[1::2, 0::2], sel), pick(WX[1::2, 1::2], sel)
-    ci = wps_i + wrq_i - pick(WE[1:-1:2, 0::2], sel) - pick(WE[2::2, 0::2], sel)
-    ai, bi = pick(node[:-1, :], sel), pick(node[1:, :], sel)
-
-    p, q, r, s = (np.concatenate(x) for x in ((pj, pi), (qj, qi), (rj, ri), (sj, si)))
-    if all_real:
-        d_boundary = np.zeros(len(p), dtype=np.int64)
-        circuit_boundary = 0
-    else:
-
-        def bnd(x: IntArray, y: IntArray) -> IntArray:
-            return (Rf[x] != Rf[y]).astype(np.int64)
-
-        d_boundary = bnd(p, s) + bnd(r, q) - bnd(p, q) - bnd(r, s)
-        present = np.flatnonzero(succ0 >= 0)
-        circuit_boundary = int(np.count_nonzero(Rf[present] != Rf[succ0[present]]))
+        d_boundary, circuit_boundary = _boundary_counts(real, succ0, m)
     return Cover(
-        shape=(n, m),
+        shape=mask.shape,
         offset=(a0, b0),
-        N=N,
-        M=M,
-        real=Rf,
-        all_real=all_real,
+        N=pad.N,
+        M=pad.M,
+        real=real,
+        all_real=pad.all_real,
         succ0=succ0,
         w0=w0,
-        block_node=node.ravel(),
-        n_nodes=n_nodes,
-        n_j=len(pj),
-        a=np.concatenate((aj, ai)),
-        b=np.concatenate((bj, bi)),
-        p=p,
-        q=q,
-        r=r,
-        s=s,
-        w_ps=np.concatenate((wps_j, wps_i)),
-        w_rq=np.concatenate((wrq_j, wrq_i)),
-        cost=np.concatenate((cj, ci)),
+        block_node=blocks.node.ravel(),
+        n_nodes=blocks.n_nodes,
+        n_j=len(j.p),
+        a=m.a,
+        b=m.b,
+        p=m.p,
+        q=m.q,
+        r=m.r,
+        s=m.s,
+        w_ps=m.w_ps,
+        w_rq=m.w_rq,
+        cost=m.cost,
         d_boundary=d_boundary,
-        circuit_length=circuit_length,
+        circuit_length=float(w0.sum()),
         circuit_boundary=circuit_boundary,
     )
 
@@ -395,6 +481,132 @@ def turn_penalty(cover: Cover, tree: IntArray, sides: tuple[IntArray, IntArray] 
     return pen
 
 
+def _result(
+    cover: Cover, tree: IntArray, pieces: Sequence[IntArray], closed: BoolArray, ew: FloatArray, length: float, n_components: int
+) -> CoverMergeResult:
+    """The one place a :class:`CoverMergeResult` is built, so every exit of
+    :func:`merge` reports the totals the same way (``pieces`` in padded ids)."""
+    return CoverMergeResult(
+        pieces=[cover.to_original(pc) for pc in pieces],
+        closed=np.asarray(closed, bool),
+        cycle_length=float(ew.sum()),
+        circuit_length=cover.circuit_length,
+        merge_cost=float(cover.cost[tree].sum()),
+        length=length,
+        tree=tree,
+        n_components=int(n_components),
+        phase=cover.offset,
+        boundary_edges=int(cover.circuit_boundary + cover.d_boundary[tree].sum()),
+    )
+
+
+def _virtual_cuts(cover: Cover, succ: IntArray) -> tuple[IntArray | None, BoolArray]:
+    """Vertices on a cycle (None: all of them) and the edges to cut because
+    they touch a virtual vertex: those edges are not machined."""
+    cut = np.zeros(len(succ), bool)
+    if cover.all_real:
+        return None, cut
+    present = np.flatnonzero(succ >= 0)
+    cut[present] = ~cover.real[present] | ~cover.real[succ[present]]
+    return present, cut
+
+
+def _cycle_labels(cover: Cover, tree: IntArray, n: int) -> tuple[int, IntArray | None]:
+    """Number of merged cycles and each vertex's cycle (None: one cycle, -1: no cycle).
+
+    The cycles are the components of the dual forest, which is far smaller
+    than the successor graph.
+    """
+    if len(tree) == cover.n_nodes - 1:
+        return 1, None
+    n_comp, node_label = connected_components(
+        sp.csr_matrix((np.ones(len(tree)), (cover.a[tree], cover.b[tree])), shape=(cover.n_nodes,) * 2),
+        directed=False,
+    )
+    I, J = np.divmod(np.arange(n), cover.M)
+    bn = cover.block_node[(I // 2) * (cover.M // 2) + (J // 2)]
+    return n_comp, np.where(bn >= 0, node_label[np.maximum(bn, 0)], -1)
+
+
+def _closed_cycles(cut: BoolArray, vlabel: IntArray | None, n_comp: int) -> tuple[BoolArray, IntArray]:
+    """Per cycle: True when no edge of it was cut (it still has to be opened);
+    and the cycle label per vertex."""
+    if vlabel is None:
+        return np.array([not cut.any()]), np.zeros(len(cut), dtype=np.int64)
+    ok = vlabel >= 0
+    return np.bincount(vlabel[ok], weights=cut[ok], minlength=n_comp) == 0, vlabel
+
+
+def _start_vertex(cover: Cover, succ: IntArray, start: int | None) -> int | None:
+    """Padded id of ``start``, checked before any work depends on it."""
+    if start is None:
+        return None
+    start_pad = int(cover.to_padded(np.array([start]))[0])
+    if not (0 <= start_pad < len(succ)) or succ[start_pad] < 0 or not cover.real[start_pad]:
+        raise ValueError(f"start vertex {start} is not an active vertex")
+    return start_pad
+
+
+def _openings(
+    succ: IntArray,
+    ew: FloatArray,
+    vlabel: IntArray | None,
+    closed_label: BoolArray,
+    lab_of: IntArray,
+    start_pad: int | None,
+) -> IntArray:
+    """The edge (tail vertex) at which each closed cycle is opened: its
+    longest, or with ``start_pad`` the longer edge at the start."""
+    openings: dict[int, int] = {}
+    if vlabel is None:
+        openings[0] = int(np.argmax(ew))
+    else:
+        in_closed = np.flatnonzero((vlabel >= 0) & closed_label[np.maximum(vlabel, 0)])
+        lab = vlabel[in_closed]
+        order = np.lexsort((ew[in_closed], lab))
+        last = np.r_[np.flatnonzero(np.diff(lab[order])), len(order) - 1]
+        openings = {int(lab[order[k]]): int(in_closed[order[k]]) for k in last}
+    if start_pad is not None and closed_label[lab_of[start_pad]]:
+        pred = int(np.flatnonzero(succ == start_pad)[0])
+        # Cut the longer edge at the start; the piece is turned to begin there by the caller.
+        openings[int(lab_of[start_pad])] = pred if ew[pred] >= ew[start_pad] else start_pad
+    return np.fromiter(openings.values(), dtype=np.int64)
+
+
+def _walk_cycle(succ: IntArray, cut: BoolArray, start_pad: int | None) -> tuple[IntArray, int]:
+    """The piece of a single cycle through every vertex, and its opening.
+
+    A depth-first traversal from the vertex after the opening walks the whole
+    cycle and stops at the opening (the edge back leads to a visited vertex),
+    in scipy's C code instead of a Python loop.
+    """
+    opening = int(np.flatnonzero(cut)[0])
+    head = int(succ[opening])
+    n = len(succ)
+    ring = sp.csr_matrix((np.ones(n), succ, np.arange(n + 1, dtype=succ.dtype)), shape=(n, n))
+    piece = depth_first_order(ring, head, directed=True, return_predecessors=False).astype(np.int64)
+    if start_pad is not None and piece[-1] == start_pad:
+        piece = piece[::-1]
+    return piece, opening
+
+
+def _cut_paths(succ: IntArray, cut: BoolArray, present: IntArray | None, real: BoolArray) -> tuple[list[IntArray], IntArray]:
+    """Pieces of the cut cycles on real vertices, and the tails of their edges.
+
+    Path graph: v -> succ[v] unless cut; heads have a cut incoming edge.
+    """
+    is_head = np.zeros(len(succ), bool)
+    if present is None:
+        src = np.flatnonzero(~cut)
+        is_head[succ[cut]] = True
+    else:
+        real_present = present[real[present]]
+        src = real_present[~cut[real_present]]
+        is_head[real_present] = True
+        is_head[succ[src]] = False
+    return _read_paths(len(succ), src, succ[src], np.flatnonzero(is_head)), src
+
+
 def merge(
     cover: Cover,
     tree: IntArray,
@@ -410,113 +622,26 @@ def merge(
     """
     tree = np.asarray(tree, dtype=np.int64)
     if cover.n_nodes == 0:
-        return CoverMergeResult([], np.zeros(0, bool), 0.0, 0.0, 0.0, 0.0, tree, 0, cover.offset, 0)
+        return _result(cover, tree, [], np.zeros(0, bool), np.zeros(0), 0.0, 0)
     succ, ew = merged_successors(cover, tree)
-    real = cover.real
-    if cover.all_real:
-        present = None
-        cut = np.zeros(len(succ), bool)
-    else:
-        present = np.flatnonzero(succ >= 0)
-        cut = np.zeros(len(succ), bool)
-        cut[present] = ~real[present] | ~real[succ[present]]
-
-    # Components of the merged cycles are the components of the dual forest.
-    if len(tree) == cover.n_nodes - 1:
-        n_comp, vlabel = 1, None
-    else:
-        n_comp, node_label = connected_components(
-            sp.csr_matrix((np.ones(len(tree)), (cover.a[tree], cover.b[tree])), shape=(cover.n_nodes,) * 2),
-            directed=False,
-        )
-        I, J = np.divmod(np.arange(len(succ)), cover.M)
-        bn = cover.block_node[(I // 2) * (cover.M // 2) + (J // 2)]
-        vlabel = np.where(bn >= 0, node_label[np.maximum(bn, 0)], -1)
-
-    if vlabel is None:
-        closed_label = np.array([not cut.any()])
-        lab_of = np.zeros(len(succ), dtype=np.int64)
-    else:
-        ok = vlabel >= 0
-        closed_label = np.bincount(vlabel[ok], weights=cut[ok], minlength=n_comp) == 0
-        lab_of = vlabel
-
-    start_pad = None
-    if start is not None:
-        start_pad = int(cover.to_padded(np.array([start]))[0])
-        if not (0 <= start_pad < len(succ)) or succ[start_pad] < 0 or not real[start_pad]:
-            raise ValueError(f"start vertex {start} is not an active vertex")
+    present, cut = _virtual_cuts(cover, succ)
+    n_comp, vlabel = _cycle_labels(cover, tree, len(succ))
+    closed_label, lab_of = _closed_cycles(cut, vlabel, n_comp)
+    start_pad = _start_vertex(cover, succ, start)
     if closed_label.any():
-        openings: dict[int, int] = {}
-        if vlabel is None:
-            openings[0] = int(np.argmax(ew))
-        else:
-            in_closed = np.flatnonzero((vlabel >= 0) & closed_label[np.maximum(vlabel, 0)])
-            lab = vlabel[in_closed]
-            order = np.lexsort((ew[in_closed], lab))
-            last = np.r_[np.flatnonzero(np.diff(lab[order])), len(order) - 1]
-            openings = {int(lab[order[k]]): int(in_closed[order[k]]) for k in last}
-        if open_at == "start" and start_pad is not None and closed_label[lab_of[start_pad]]:
-            pred = int(np.flatnonzero(succ == start_pad)[0])
-            # Cut the longer edge at the start; the piece is turned to begin there below.
-            openings[int(lab_of[start_pad])] = pred if ew[pred] >= ew[start_pad] else start_pad
-        cut[np.fromiter(openings.values(), dtype=np.int64)] = True
+        cut[_openings(succ, ew, vlabel, closed_label, lab_of, start_pad if open_at == "start" else None)] = True
 
     if present is None and vlabel is None:
-        # One cycle through every vertex, opened at one edge: a depth-first
-        # traversal from the vertex after the opening walks the whole cycle
-        # and stops at the opening (the edge back leads to a visited vertex).
-        opening = int(np.flatnonzero(cut)[0])
-        head = int(succ[opening])
-        n = len(succ)
-        ring = sp.csr_matrix((np.ones(n), succ, np.arange(n + 1, dtype=succ.dtype)), shape=(n, n))
-        piece = depth_first_order(ring, head, directed=True, return_predecessors=False).astype(np.int64)
-        if start_pad is not None and piece[-1] == start_pad:
-            piece = piece[::-1]
-        return CoverMergeResult(
-            pieces=[cover.to_original(piece)],
-            closed=np.ones(1, bool),
-            cycle_length=float(ew.sum()),
-            circuit_length=cover.circuit_length,
-            merge_cost=float(cover.cost[tree].sum()),
-            length=float(ew.sum() - ew[opening]),
-            tree=tree,
-            n_components=1,
-            phase=cover.offset,
-            boundary_edges=0,
-        )
+        piece, opening = _walk_cycle(succ, cut, start_pad)
+        return _result(cover, tree, [piece], np.ones(1, bool), ew, float(ew.sum() - ew[opening]), 1)
 
-    # Path graph on real vertices: v -> succ[v] unless cut; heads have a cut incoming edge.
-    if present is None:
-        src = np.flatnonzero(~cut)
-        is_head = np.zeros(len(succ), bool)
-        is_head[succ[cut]] = True
-    else:
-        real_present = present[real[present]]
-        src = real_present[~cut[real_present]]
-        is_head = np.zeros(len(succ), bool)
-        is_head[real_present] = True
-        is_head[succ[src]] = False
-    heads = np.flatnonzero(is_head)
-    pieces = _read_paths(len(succ), src, succ[src], heads)
+    pieces, src = _cut_paths(succ, cut, present, cover.real)
     closed_piece = closed_label[lab_of[np.array([pc[0] for pc in pieces], dtype=np.int64)]]
-
     if start_pad is not None:  # a piece that ends at the start is walked the other way
         for k, piece in enumerate(pieces):
             if piece[-1] == start_pad and piece[0] != start_pad:
                 pieces[k] = piece[::-1]
-    return CoverMergeResult(
-        pieces=[cover.to_original(pc) for pc in pieces],
-        closed=np.asarray(closed_piece, bool),
-        cycle_length=float(ew.sum()),
-        circuit_length=cover.circuit_length,
-        merge_cost=float(cover.cost[tree].sum()),
-        length=float(ew[src].sum()),
-        tree=tree,
-        n_components=int(n_comp),
-        phase=cover.offset,
-        boundary_edges=int(cover.circuit_boundary + cover.d_boundary[tree].sum()),
-    )
+    return _result(cover, tree, pieces, closed_piece, ew, float(ew[src].sum()), n_comp)
 
 
 def _read_paths(n: int, src: IntArray, dst: IntArray, heads: IntArray) -> list[IntArray]:
