@@ -37,9 +37,9 @@ from csfc_core import pipeline
 from csfc_core.interfaces import GridRequest
 from csfc_core.job import load_job_text
 from csfc_core.registry import Registry
-from csfc_grids.boundary import Layout, coons, split_loop
+from csfc_grids.boundary import coons, split_loop
 from csfc_grids.functional import GridFunctional, Metric
-from csfc_grids.minimise import Problem, minimise, minimise_nested
+from csfc_grids.minimise import Layout, Problem, minimise, minimise_nested
 
 #: (generator, options, examples it runs on: None for all). The harmonic
 #: variants document why its defaults are what they are.

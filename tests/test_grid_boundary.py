@@ -9,7 +9,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from csfc_grids.boundary import (
-    Layout,
     Side,
     block_expand,
     coons,
@@ -22,7 +21,7 @@ from csfc_grids.boundary import (
 )
 from csfc_grids.control import resample_grid
 from csfc_grids.functional import GridFunctional, Metric
-from csfc_grids.minimise import prolong
+from csfc_grids.minimise import Layout, prolong
 
 
 def circle(n=64, centre=(0.0, 0.0), radius=1.0, rx=None):

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from csfc_grids.boundary import Layout, coons, is_valid, split_loop, winslow_smooth
+from csfc_grids.boundary import coons, is_valid, split_loop, winslow_smooth
 from csfc_grids.functional import GridFunctional, Metric, corner_jacobians
-from csfc_grids.minimise import Problem, minimise, minimise_nested
+from csfc_grids.minimise import Layout, Problem, minimise, minimise_nested
 from csfc_core.model import Grid
 
 

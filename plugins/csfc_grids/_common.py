@@ -50,9 +50,10 @@ from csfc_core.interfaces import GridRequest
 from csfc_core.model import Grid
 from csfc_core.schema import BOOLEAN, INTEGER, NUMBER, POINT2, STRING, ListOf, Option, Schema
 
-from .boundary import Layout, coons, hole_mask, is_valid, split_loop, untangle, winslow_smooth
+from .boundary import coons, hole_mask, is_valid, split_loop, untangle, winslow_smooth
 from .control import PairField, grid_pairs, lines_to_add, released, resample_grid, resample_index
 from .functional import Metric
+from .minimise import Layout
 from .report import grid_report, summary_line
 
 FloatArray = NDArray[np.float64]

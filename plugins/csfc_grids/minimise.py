@@ -5,7 +5,7 @@ that makes a corner Jacobian non-positive (the functional is +inf there):
 
 ``"lbfgs"`` (default)
     Limited-memory BFGS in numpy over all unknowns of a
-    :class:`~.boundary.Layout` (interior node coordinates and the arc-length
+    :class:`Layout` (interior node coordinates and the arc-length
     parameters of sliding boundary nodes). The initial inverse Hessian is
     the inverse of the Hessian's 2x2 node blocks; the line search halves the
     step while the trial grid folds, then backtracks to the Armijo condition.
@@ -33,18 +33,116 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Protocol, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from .boundary import Layout
 from .functional import CORNERS, GridFunctional, Metric, node_slice
 
 FloatArray = NDArray[np.float64]
 
 METHODS = ("lbfgs", "lbfgs-b", "newton")
+
+
+# -------------------------------------------------------------------- layout
+class Curve(Protocol):
+    """What a :class:`Layout` needs of a boundary side, e.g. a
+    :class:`~.boundary.Side`; a protocol, so that this module does not
+    import the boundary module, which imports it."""
+
+    length: float
+
+    def at(self, t: FloatArray) -> FloatArray: ...
+
+    def tangent(self, t: FloatArray) -> FloatArray: ...
+
+    def project(self, points: FloatArray) -> FloatArray: ...
+
+
+@dataclass
+class _SideNodes:
+    side: Curve
+    index: tuple[NDArray[np.intp], NDArray[np.intp]]  # node indices without the corners
+
+
+class Layout:
+    """The unknowns of a grid: interior nodes free, boundary nodes on their side.
+
+    ``x = [interior (u, v) ..., t of each side's non-corner nodes ...]``.
+    Corners are fixed. With ``sides=None`` or ``slide=False`` every boundary
+    node is fixed (``boundary`` still lists the sides for resampling).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from csfc_grids.boundary import coons, split_loop
+    >>> sides = split_loop(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]))
+    >>> P, _ = coons(sides, (4, 3))
+    >>> lay = Layout(P.shape[:2], sides)
+    >>> x = lay.pack(P)
+    >>> x.size  # 2 interior nodes x 2 + 2 + 1 + 2 + 1 boundary parameters
+    10
+    >>> bool(np.allclose(lay.unpack(x, P), P))
+    True
+    """
+
+    def __init__(self, shape: tuple[int, int], sides: Sequence[Curve] | None, *, slide: bool = True):
+        nx, ny = shape
+        self.shape = (nx, ny)
+        self.interior = np.zeros(shape, bool)
+        self.interior[1:-1, 1:-1] = True
+        self.n_interior = int(self.interior.sum())
+        self.boundary: list[_SideNodes] = []
+        if sides is not None:
+            i_in, j_in = np.arange(1, nx - 1), np.arange(1, ny - 1)
+            bottom, right, top, left = sides
+            self.boundary = [
+                _SideNodes(bottom, (i_in, np.zeros_like(i_in))),
+                _SideNodes(right, (np.full_like(j_in, nx - 1), j_in)),
+                _SideNodes(top, (i_in, np.full_like(i_in, ny - 1))),
+                _SideNodes(left, (np.zeros_like(j_in), j_in)),
+            ]
+        self.sides = self.boundary if slide else []
+        self.size = 2 * self.n_interior + sum(len(s.index[0]) for s in self.sides)
+
+    def side_parameters(self, P: FloatArray, *, every: bool = False) -> list[FloatArray]:
+        """Arc-length parameters of the sliding nodes (of all boundary nodes
+        with ``every``), by projection onto each side."""
+        return [s.side.project(P[s.index]) for s in (self.boundary if every else self.sides)]
+
+    def pack(self, P: FloatArray, t: Sequence[FloatArray] | None = None) -> FloatArray:
+        t = self.side_parameters(P) if t is None else t
+        return np.concatenate([P[self.interior].ravel(), *t])
+
+    def unpack(self, x: FloatArray, P: FloatArray) -> FloatArray:
+        """Node array with the unknowns ``x`` set (``P`` supplies the fixed nodes)."""
+        Q = P.copy()
+        Q[self.interior] = x[: 2 * self.n_interior].reshape(-1, 2)
+        k = 2 * self.n_interior
+        for s in self.sides:
+            m = len(s.index[0])
+            Q[s.index] = s.side.at(x[k : k + m])
+            k += m
+        return Q
+
+    def reduce(self, grad: FloatArray, x: FloatArray) -> FloatArray:
+        """Gradient with respect to ``x`` from the node gradient (chain rule)."""
+        out = [grad[self.interior].ravel()]
+        k = 2 * self.n_interior
+        for s in self.sides:
+            m = len(s.index[0])
+            out.append(np.einsum("ij,ij->i", grad[s.index], s.side.tangent(x[k : k + m])))
+            k += m
+        return np.concatenate(out)
+
+    def bounds(self) -> list[tuple[float | None, float | None]]:
+        """Box bounds for L-BFGS-B: interior free, ``0 <= t <= length``."""
+        b: list[tuple[float | None, float | None]] = [(None, None)] * (2 * self.n_interior)
+        for s in self.sides:
+            b += [(0.0, s.side.length)] * len(s.index[0])
+        return b
 
 
 @dataclass
