@@ -242,34 +242,23 @@ def _preconditioner(functional, layout: Layout, P: FloatArray) -> Callable[[Floa
     return apply
 
 
-def _lbfgs(functional, layout, P0, f0, max_iter, ftol, gtol, callback, memory: int = 10, refresh: int = 50):
-    """Limited-memory BFGS with a barrier-aware backtracking line search.
+class _Memory:
+    """The last ``size`` L-BFGS pairs ``(s, y, 1 / s.y)``: the curvature the
+    two-loop recursion turns into a quasi-Newton direction."""
 
-    The initial inverse Hessian is the inverse of the Hessian's 2x2 node
-    blocks (refreshed every ``refresh`` iterations): on anisotropic metrics
-    it cuts the iteration count several times over a scalar scaling. The
-    line search halves the step while the trial grid folds (+inf) and
-    otherwise backtracks by safeguarded quadratic interpolation until the
-    Armijo condition holds, so every accepted iterate is convex and lower.
-    """
-    h = _scale(P0)
-    M = _preconditioner(functional, layout, P0)
-    cells = (P0.shape[0] - 1) * (P0.shape[1] - 1)
-    x = layout.pack(P0)
-    f, gP = functional.value_and_gradient(P0)
-    g = layout.reduce(gP, x)
-    evaluations = 1
-    S: list[FloatArray] = []
-    Y: list[FloatArray] = []
-    rho: list[float] = []
-    converged = False
-    small = 0
-    it = 0
-    for it in range(1, max_iter + 1):
-        if float(np.abs(g).max()) * h <= gtol * f / cells:
-            converged = True
-            break
-        # Two-loop recursion.
+    def __init__(self, size: int):
+        self.size = size
+        self.S: list[FloatArray] = []
+        self.Y: list[FloatArray] = []
+        self.rho: list[float] = []
+
+    def direction(self, g: FloatArray, M: Callable[[FloatArray], FloatArray] | None, h: float) -> tuple[FloatArray, float]:
+        """Search direction and its slope ``g.q`` by the two-loop recursion.
+
+        A direction that is not downhill (curvature pairs gone stale) empties
+        the memory and falls back to steepest descent.
+        """
+        S, Y, rho = self.S, self.Y, self.rho
         q = -g
         alphas = []
         for s_k, y_k, r_k in zip(reversed(S), reversed(Y), reversed(rho)):
@@ -287,31 +276,76 @@ def _lbfgs(functional, layout, P0, f0, max_iter, ftol, gtol, callback, memory: i
         for (s_k, y_k, r_k), a_k in zip(zip(S, Y, rho), reversed(alphas)):
             q += (a_k - r_k * _dot(y_k, q)) * s_k
         slope = _dot(g, q)
-        if slope >= 0:  # not a descent direction: restart from steepest descent
+        if slope >= 0:
             S.clear(), Y.clear(), rho.clear()
             q = -g * (0.1 * h / max(float(np.abs(g).max()), 1e-300))
             slope = _dot(g, q)
-        step = 1.0
-        for _ in range(40):
-            x_new = x + step * q
-            f_new, gP = functional.value_and_gradient(layout.unpack(x_new, P0))
-            evaluations += 1
-            if gP is None:
-                step *= 0.5
-                continue
-            if f_new <= f + 1e-4 * step * slope:
-                break
-            denom = 2.0 * (f_new - f - slope * step)
-            step = float(np.clip(-slope * step * step / denom, 0.1 * step, 0.5 * step)) if denom > 0 else 0.5 * step
-        else:
-            break  # no acceptable step: at the numerical minimum
-        g_new = layout.reduce(gP, x_new)
-        s_vec, y_vec = x_new - x, g_new - g
+        return q, slope
+
+    def add(self, s_vec: FloatArray, y_vec: FloatArray) -> None:
+        """Keep the pair unless its curvature ``s.y`` is not clearly positive
+        (it would make the inverse-Hessian model indefinite)."""
         sy = _dot(s_vec, y_vec)
         if sy > 1e-12 * np.sqrt(_dot(s_vec, s_vec) * _dot(y_vec, y_vec)):
-            S.append(s_vec), Y.append(y_vec), rho.append(1.0 / sy)
-            if len(S) > memory:
-                S.pop(0), Y.pop(0), rho.pop(0)
+            self.S.append(s_vec), self.Y.append(y_vec), self.rho.append(1.0 / sy)
+            if len(self.S) > self.size:
+                self.S.pop(0), self.Y.pop(0), self.rho.pop(0)
+
+
+def _line_search(functional, layout, P0, x, f, q, slope, tries: int = 40):
+    """Barrier-aware backtracking along ``q`` from ``x``.
+
+    The step halves while the trial grid folds (+inf, no gradient) and
+    otherwise shrinks by safeguarded quadratic interpolation until the Armijo
+    condition holds. Returns ``(x_new, f_new, node gradient, evaluations)``,
+    with ``x_new`` None when no step of ``tries`` was acceptable.
+    """
+    step = 1.0
+    for n in range(1, tries + 1):
+        x_new = x + step * q
+        f_new, gP = functional.value_and_gradient(layout.unpack(x_new, P0))
+        if gP is None:
+            step *= 0.5
+            continue
+        if f_new <= f + 1e-4 * step * slope:
+            return x_new, f_new, gP, n
+        denom = 2.0 * (f_new - f - slope * step)
+        step = float(np.clip(-slope * step * step / denom, 0.1 * step, 0.5 * step)) if denom > 0 else 0.5 * step
+    return None, f, None, tries
+
+
+def _lbfgs(functional, layout, P0, f0, max_iter, ftol, gtol, callback, memory: int = 10, refresh: int = 50):
+    """Limited-memory BFGS with a barrier-aware backtracking line search.
+
+    The initial inverse Hessian is the inverse of the Hessian's 2x2 node
+    blocks (refreshed every ``refresh`` iterations): on anisotropic metrics
+    it cuts the iteration count several times over a scalar scaling. The
+    line search (:func:`_line_search`) accepts only unfolded trial grids
+    that satisfy the Armijo condition, so every accepted iterate is convex
+    and lower.
+    """
+    h = _scale(P0)
+    M = _preconditioner(functional, layout, P0)
+    cells = (P0.shape[0] - 1) * (P0.shape[1] - 1)
+    x = layout.pack(P0)
+    f, gP = functional.value_and_gradient(P0)
+    g = layout.reduce(gP, x)
+    evaluations = 1
+    pairs = _Memory(memory)
+    converged = False
+    small = 0
+    it = 0
+    for it in range(1, max_iter + 1):
+        if float(np.abs(g).max()) * h <= gtol * f / cells:
+            converged = True
+            break
+        q, slope = pairs.direction(g, M, h)
+        x_new, f_new, gP, tried = _line_search(functional, layout, P0, x, f, q, slope)
+        evaluations += tried
+        if x_new is None:
+            break  # no acceptable step: at the numerical minimum
+        g_new = layout.reduce(gP, x_new)
+        pairs.add(x_new - x, g_new - g)
         decrease = f - f_new
         x, f, g = x_new, f_new, g_new
         P_now = layout.unpack(x, P0)
@@ -384,16 +418,115 @@ def _local_energy(E: FloatArray, shape, corners) -> FloatArray:
     return out
 
 
+def _interior_steps(gi: FloatArray, Hi: FloatArray) -> FloatArray:
+    """Full 2x2 Newton steps ``-H^-1 g`` of interior nodes, by Cramer's rule
+    (one vectorised expression instead of a batched solve)."""
+    det = Hi[:, 0, 0] * Hi[:, 1, 1] - Hi[:, 0, 1] * Hi[:, 1, 0]
+    return -np.stack([Hi[:, 1, 1] * gi[:, 0] - Hi[:, 0, 1] * gi[:, 1], Hi[:, 0, 0] * gi[:, 1] - Hi[:, 1, 0] * gi[:, 0]], -1) / det[:, None]
+
+
+def _side_steps(layout: Layout, nodes, t: list[FloatArray], g: FloatArray, H: FloatArray, gmax: float):
+    """1-D Newton steps in the arc-length parameter of one colour's sliding nodes.
+
+    A sliding node may only move along its side, so its step uses the
+    gradient and curvature along the side's tangent. Returns, per side,
+    ``None`` (no node of the colour) or ``(sel, idx, t, dt)``, and ``gmax``
+    updated with the tangential gradients.
+    """
+    steps = []
+    for k, s in enumerate(layout.sides):
+        sel = nodes[s.index]
+        if not np.any(sel):
+            steps.append(None)
+            continue
+        idx = (s.index[0][sel], s.index[1][sel])
+        tk = t[k][sel]
+        c = s.side.tangent(tk)
+        gt = np.einsum("ij,ij->i", g[idx], c)
+        ht = np.einsum("ij,ijk,ik->i", c, H[idx], c)
+        gmax = max(gmax, float(np.abs(gt).max(initial=0.0)))
+        steps.append((sel, idx, tk, -gt / ht))
+    return steps, gmax
+
+
+def _trial(layout: Layout, base: FloatArray, inner, pending, tau: FloatArray, step_i: FloatArray, side_steps) -> FloatArray:
+    """``base`` with every pending node moved by its step damped by ``tau``."""
+    trial = base.copy()
+    sel_i = pending[inner]
+    trial_inner = base[inner]
+    trial_inner[sel_i] += tau[inner][sel_i, None] * step_i[sel_i]
+    trial[inner] = trial_inner
+    for k, entry in enumerate(side_steps):
+        if entry is None:
+            continue
+        sel, idx, tk, dt = entry
+        tau_k = tau[idx]
+        new_t = np.clip(tk + tau_k * dt, 0.0, layout.sides[k].side.length)
+        pend = pending[idx]
+        pts = base[idx]
+        pts[pend] = layout.sides[k].side.at(new_t[pend])
+        trial[idx] = pts
+    return trial
+
+
+def _accept_sides(layout: Layout, t: list[FloatArray], side_steps, ok, tau: FloatArray) -> None:
+    """Store the parameters of the accepted side moves in ``t``: the next
+    colour and sweep start from where the nodes now are."""
+    for k, entry in enumerate(side_steps):
+        if entry is None:
+            continue
+        sel, idx, tk, dt = entry
+        acc = ok[idx]
+        t_new = t[k].copy()
+        positions = np.flatnonzero(sel)
+        t_new[positions[acc]] = np.clip(tk[acc] + tau[idx][acc] * dt[acc], 0.0, layout.sides[k].side.length)
+        t[k] = t_new
+
+
+def _newton_colour(functional, layout: Layout, P: FloatArray, t: list[FloatArray], colour, free, gmax: float, halvings: int):
+    """Newton steps of every node of one colour at once, halved per node until
+    its local energy decreases with all its Jacobians positive.
+
+    The nodes of one colour share no cell, so their local energies, and the
+    acceptance of their steps, are independent. Returns the new grid,
+    ``gmax`` updated and the number of functional evaluations.
+    """
+    nodes, corners = colour
+    shape = P.shape[:2]
+    _, g = functional.value_and_gradient(P)
+    H = functional.node_hessians(P)
+    inner = nodes & layout.interior
+    gi, Hi = g[inner], H[inner]
+    gmax = max(gmax, float(np.abs(gi).max(initial=0.0)))
+    step_i = _interior_steps(gi, Hi)
+    side_steps, gmax = _side_steps(layout, nodes, t, g, H, gmax)
+    E_old = _local_energy(functional.cell_energies(P), shape, corners)
+    evaluations = 1
+    tau = np.ones(shape)
+    pending = nodes.copy()
+    base = P.copy()
+    for _ in range(halvings):
+        trial = _trial(layout, base, inner, pending, tau, step_i, side_steps)
+        E_new = _local_energy(functional.cell_energies(trial), shape, corners)
+        evaluations += 1
+        ok = pending & np.isfinite(E_new) & (E_new <= E_old)
+        base[ok] = trial[ok]
+        _accept_sides(layout, t, side_steps, ok, tau)
+        pending &= ~ok
+        if not np.any(pending & free):
+            break
+        tau[pending] *= 0.5
+    return base, gmax, evaluations
+
+
 def _newton(functional, layout, P0, f0, max_iter, ftol, gtol, callback, halvings: int = 12):
+    """Coloured per-node Newton sweeps (see the module notes)."""
     shape = P0.shape[:2]
     colours = _colour_masks(shape)
-    movable = layout.interior
-    side_of = np.full(shape, -1)
-    side_pos = np.zeros(shape, int)
     t = layout.side_parameters(P0)
-    for k, s in enumerate(layout.sides):
-        side_of[s.index] = k
-        side_pos[s.index] = np.arange(len(s.index[0]))
+    free = layout.interior.copy()  # nodes that can move: interior and sliding
+    for s in layout.sides:
+        free[s.index] = True
     P = P0.copy()
     f = f0
     h = _scale(P0)
@@ -404,68 +537,9 @@ def _newton(functional, layout, P0, f0, max_iter, ftol, gtol, callback, halvings
     for it in range(1, max_iter + 1):
         f_start = f
         gmax = 0.0
-        for nodes, corners in colours:
-            _, g = functional.value_and_gradient(P)
-            H = functional.node_hessians(P)
-            evaluations += 1
-            # Interior: full 2x2 Newton step.
-            inner = nodes & movable
-            gi, Hi = g[inner], H[inner]
-            gmax = max(gmax, float(np.abs(gi).max(initial=0.0)))
-            det = Hi[:, 0, 0] * Hi[:, 1, 1] - Hi[:, 0, 1] * Hi[:, 1, 0]
-            step_i = -np.stack([Hi[:, 1, 1] * gi[:, 0] - Hi[:, 0, 1] * gi[:, 1], Hi[:, 0, 0] * gi[:, 1] - Hi[:, 1, 0] * gi[:, 0]], -1) / det[:, None]
-            # Sliding boundary nodes: 1-D Newton in the arc-length parameter.
-            side_steps = []
-            for k, s in enumerate(layout.sides):
-                sel = nodes[s.index]
-                if not np.any(sel):
-                    side_steps.append(None)
-                    continue
-                idx = (s.index[0][sel], s.index[1][sel])
-                tk = t[k][sel]
-                c = s.side.tangent(tk)
-                gt = np.einsum("ij,ij->i", g[idx], c)
-                ht = np.einsum("ij,ijk,ik->i", c, H[idx], c)
-                gmax = max(gmax, float(np.abs(gt).max(initial=0.0)))
-                side_steps.append((sel, idx, tk, -gt / ht))
-            E_old = _local_energy(functional.cell_energies(P), shape, corners)
-            tau = np.ones(shape)
-            pending = nodes.copy()
-            base = P.copy()
-            for _ in range(halvings):
-                trial = base.copy()
-                sel_i = pending[inner]
-                trial_inner = base[inner]
-                trial_inner[sel_i] += tau[inner][sel_i, None] * step_i[sel_i]
-                trial[inner] = trial_inner
-                for k, entry in enumerate(side_steps):
-                    if entry is None:
-                        continue
-                    sel, idx, tk, dt = entry
-                    tau_k = tau[idx]
-                    new_t = np.clip(tk + tau_k * dt, 0.0, layout.sides[k].side.length)
-                    pend = pending[idx]
-                    pts = base[idx]
-                    pts[pend] = layout.sides[k].side.at(new_t[pend])
-                    trial[idx] = pts
-                E_new = _local_energy(functional.cell_energies(trial), shape, corners)
-                evaluations += 1
-                ok = pending & np.isfinite(E_new) & (E_new <= E_old)
-                base[ok] = trial[ok]
-                for k, entry in enumerate(side_steps):
-                    if entry is None:
-                        continue
-                    sel, idx, tk, dt = entry
-                    acc = ok[idx]
-                    t_new = t[k].copy()
-                    positions = np.flatnonzero(sel)
-                    t_new[positions[acc]] = np.clip(tk[acc] + tau[idx][acc] * dt[acc], 0.0, layout.sides[k].side.length)
-                    t[k] = t_new
-                pending &= ~ok
-                if not np.any(pending & (movable | (side_of >= 0))):
-                    break
-                tau[pending] *= 0.5
-            P = base
+        for colour in colours:
+            P, gmax, used = _newton_colour(functional, layout, P, t, colour, free, gmax, halvings)
+            evaluations += used
         callback(P)
         f = functional.value(P)
         evaluations += 1
