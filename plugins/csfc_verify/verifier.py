@@ -48,11 +48,11 @@ from csfc_core.interfaces import Verifier, VerifyRequest
 from csfc_core.model import MoveKind
 from csfc_core.schema import BOOLEAN, INTEGER, NUMBER, Option, Schema
 
-from .nbuffer import MaterialModel, Window
+from .nbuffer import MaterialModel, Remaining, Window
 from .peaks import climb, local_extremes
 from .sampling import SampleGrid, sample_grid
 from .scallop_map import scallop_png
-from .motion import sub_poses
+from .motion import SubPoses, sub_poses
 from .tool_solid import ToolSolid
 
 FloatArray = NDArray[np.float64]
@@ -158,6 +158,187 @@ class _Sharpener:
         return uv, value
 
 
+@dataclass
+class _Job:
+    """The validated request: what measuring, locating and reporting share."""
+
+    opts: dict[str, Any]
+    h: float
+    orientation: str
+    solid: ToolSolid
+    samples: SampleGrid
+    cap: float
+    window: Window
+    step: float
+    cut: SubPoses
+    rapid: SubPoses
+    n_chunks: int
+
+    @property
+    def total(self) -> int:
+        """Progress steps: one per sample chunk, the rapids, the extremes."""
+        return self.n_chunks + 2
+
+
+def _prepare(request: VerifyRequest) -> _Job:
+    """Validate the options and the request, sample the region, sub-sample the motion."""
+    raw = {k: v for k, v in (request.options or {}).items() if v is not None}
+    opts = OPTIONS.validate(raw, source=None, section="verify")
+    h = float(request.scallop)
+    if not h > 0:
+        raise InputError(f"must be > 0, got {h:g}", field="tolerance.scallop")
+    tips, axes, kinds, orientation = _pose_arrays(request)
+    solid = ToolSolid.from_cutter(request.cutter, length=opts["check_height"])
+    spacing = opts["spacing"] or _default_spacing(solid, h)
+    samples = sample_grid(request.surface, request.region, spacing, opts["max_samples"])
+    if len(samples.points) == 0:
+        raise InputError(f"has no surface sample at spacing {samples.spacing:g} mm", field="region")
+    spacing = samples.spacing  # max_samples may have coarsened it
+    cap = opts["uncut_height"] or 4.0 * h
+    window = Window(depth=opts["gouge_window"] or cap, cap=cap)
+    step = opts["pose_step"] or spacing
+    lever = 2.0 * solid.radius
+    cut = sub_poses(tips, axes, kinds, CUTTING, step=step, lever=lever)
+    rapid = sub_poses(tips, axes, kinds, RAPID, step=max(step, spacing), lever=lever, include_start=False)
+    n_chunks = -(-len(samples.points) // opts["chunk"])
+    return _Job(opts, h, orientation, solid, samples, cap, window, step, cut, rapid, n_chunks)
+
+
+@dataclass
+class _Measured:
+    """Remaining material at the samples and the rapids through the part."""
+
+    model: MaterialModel
+    remaining: Remaining
+    through: NDArray[np.int64]  # CL indices of the rapid moves that pass through the part
+
+
+def _measure(request: VerifyRequest, job: _Job) -> _Measured:
+    """Virtual machining on the sample grid: s* from the cutting moves, then the rapids."""
+    opts, samples = job.opts, job.samples
+
+    def progress(done: float, _total: float) -> None:
+        request.progress(done, job.total, "virtual machining")
+
+    model = MaterialModel(job.cut, job.solid, job.window, step=job.step, refine_motion=opts["refine_motion"])
+    rem = model.remaining(samples.points, samples.normals, opts["chunk"], progress)
+    through = np.empty(0, np.int64)
+    if len(job.rapid):
+        rapid_model = MaterialModel(job.rapid, job.solid, job.window, step=job.step, refine_motion=False)
+        bad = rapid_model.penetrating(samples.points, samples.normals, opts["gouge_tolerance"], opts["chunk"])
+        through = np.unique(job.rapid.segment[bad])
+    request.progress(job.n_chunks + 1, job.total, "rapid moves")
+    return _Measured(model, rem, through)
+
+
+class _Probe:
+    """s* and the nearest cutting sub-pose at any (u, v), off the sample grid.
+
+    The extreme searches need it; it counts the pairs it evaluates, which the
+    report includes.
+    """
+
+    def __init__(self, surface, model: MaterialModel, chunk: int):
+        self.surface, self.model, self.chunk = surface, model, chunk
+        self.pairs = 0
+
+    def __call__(self, uv: FloatArray) -> tuple[FloatArray, NDArray[np.int64]]:
+        d = self.surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+        c = np.cross(d.Su, d.Sv)
+        with np.errstate(invalid="ignore", divide="ignore"):  # a singular point gives NaN: skipped
+            n = c / np.linalg.norm(c, axis=1, keepdims=True)
+        got = self.model.remaining(d.S, n, self.chunk)
+        self.pairs += got.pairs
+        return got.s, got.pose
+
+
+@dataclass
+class _Extremes:
+    """The largest scallop and the deepest gouge, sharpened off the grid."""
+
+    peak_uv: FloatArray | None
+    peak_value: float
+    peak_grid: float
+    deepest: float
+    gouge_uv: FloatArray | None
+    gouge_cl: int | None
+    pairs: int  # evaluated by the searches
+
+
+def _locate(request: VerifyRequest, job: _Job, measured: _Measured) -> _Extremes:
+    """Find the grid's largest scallop and deepest gouge and sharpen them by a search in (u, v)."""
+    samples, s = job.samples, measured.remaining.s
+    probe = _Probe(request.surface, measured.model, job.opts["chunk"])
+    finite = np.isfinite(s)
+    reached_s = s[finite]
+    sharpen = _Sharpener(lambda uv: probe(uv)[0], request.region, samples, samples.to_grid(s), job.opts["refine_peaks"])
+    peak_uv, peak_value, peak_grid = None, 0.0, 0.0
+    if reached_s.size and reached_s.max() > 0:
+        j = int(np.argmax(np.where(finite, s, -np.inf)))
+        peak_grid = float(s[j])
+        peak_uv, peak_value = sharpen(samples.uv[j], peak_grid, +1.0, 0.0)
+    gouge_tol = job.opts["gouge_tolerance"]
+    deepest = float(-reached_s.min()) if reached_s.size else 0.0
+    gouge_uv, gouge_cl = None, None
+    if deepest > 0:
+        j = int(np.argmin(np.where(finite, s, np.inf)))
+        # Gouges within the tolerance are not worth a search.
+        gouge_uv, value = sharpen(samples.uv[j], -deepest, -1.0, gouge_tol) if deepest > gouge_tol else (samples.uv[j], -deepest)
+        deepest = -value
+        pose = probe(np.asarray(gouge_uv, float)[None])[1][0]
+        gouge_cl = int(job.cut.segment[pose]) if pose >= 0 else None
+    return _Extremes(peak_uv, peak_value, peak_grid, deepest, gouge_uv, gouge_cl, probe.pairs)
+
+
+def _report(name: str, job: _Job, measured: _Measured, found: _Extremes, clock: float) -> dict[str, Any]:
+    """The JSON report: area-weighted statistics of s* plus the extremes and counts."""
+    samples, s, h = job.samples, measured.remaining.s, job.h
+    finite = np.isfinite(s)
+    reached_s = s[finite]
+    gouge_tol = job.opts["gouge_tolerance"]
+    A = samples.area
+    area = float(A.sum())
+    scallop = np.maximum(reached_s, 0.0)
+    gouged = finite & (s < -gouge_tol)
+    elapsed = time.perf_counter() - clock
+    all_pairs = measured.remaining.pairs + found.pairs
+    return {
+        "verifier": name,
+        "scallop_tolerance_mm": h,
+        "samples": int(len(s)),
+        "sample_grid": list(samples.shape),
+        "spacing_mm": samples.spacing,
+        "spacing_limited": bool(samples.limited),
+        "area_mm2": area,
+        "sub_poses": int(len(job.cut)),
+        "rapid_sub_poses": int(len(job.rapid)),
+        "pose_step_mm": float(job.step),
+        "pairs": int(all_pairs),
+        "motion_refinements": int(measured.remaining.refined),
+        "max_scallop_mm": float(found.peak_value),
+        "max_scallop_at_uv": None if found.peak_uv is None else [float(x) for x in found.peak_uv],
+        "max_scallop_grid_mm": float(found.peak_grid),
+        "p99_scallop_mm": _weighted_quantile(scallop, A[finite], 0.99),
+        "mean_scallop_mm": float(np.average(scallop, weights=A[finite])) if scallop.size else 0.0,
+        "within_tolerance_fraction": float(A[finite & (s <= h)].sum() / area),
+        "max_gouge_mm": max(found.deepest, 0.0) + 0.0,
+        "max_gouge_at_uv": None if found.gouge_uv is None else [float(x) for x in found.gouge_uv],
+        "max_gouge_cl_index": found.gouge_cl,
+        "gouge_samples": int(gouged.sum()),
+        "gouge_fraction": float(A[gouged].sum() / area),
+        "uncut_samples": int((~finite).sum()),
+        "uncut_fraction": float(A[~finite].sum() / area),
+        "uncut_height_mm": float(job.cap),
+        "gouge_window_mm": float(job.window.depth),
+        "gouge_tolerance_mm": float(gouge_tol),
+        "rapids_through_part": int(measured.through.size),
+        "rapids_through_part_cl_index": [int(x) for x in measured.through[:20]],
+        "orientation": job.orientation,
+        "time_s": elapsed,
+        "pairs_per_second": float(all_pairs / elapsed) if elapsed > 0 else 0.0,
+    }
+
+
 class NBufferVerifier(Verifier):
     """Point-vector (N-buffer) virtual machining of a CL path against the surface."""
 
@@ -180,115 +361,11 @@ class NBufferVerifier(Verifier):
         return self.last.png()
 
     def run(self, request: VerifyRequest) -> Verification:
+        """Measure s* on the sample grid, locate and sharpen its extremes, report."""
         clock = time.perf_counter()
-        raw = {k: v for k, v in (request.options or {}).items() if v is not None}
-        opts = OPTIONS.validate(raw, source=None, section="verify")
-        h = float(request.scallop)
-        if not h > 0:
-            raise InputError(f"must be > 0, got {h:g}", field="tolerance.scallop")
-        tips, axes, kinds, orientation = _pose_arrays(request)
-        solid = ToolSolid.from_cutter(request.cutter, length=opts["check_height"])
-        spacing = opts["spacing"] or _default_spacing(solid, h)
-        samples = sample_grid(request.surface, request.region, spacing, opts["max_samples"])
-        if len(samples.points) == 0:
-            raise InputError(f"has no surface sample at spacing {samples.spacing:g} mm", field="region")
-        spacing = samples.spacing
-        cap = opts["uncut_height"] or 4.0 * h
-        window = Window(depth=opts["gouge_window"] or cap, cap=cap)
-        step = opts["pose_step"] or spacing
-        lever = 2.0 * solid.radius
-        cut = sub_poses(tips, axes, kinds, CUTTING, step=step, lever=lever)
-        rapid = sub_poses(tips, axes, kinds, RAPID, step=max(step, spacing), lever=lever, include_start=False)
-        n_chunks = -(-len(samples.points) // opts["chunk"])
-        total = n_chunks + 2
-
-        def progress(done: float, _total: float) -> None:
-            request.progress(done, total, "virtual machining")
-
-        model = MaterialModel(cut, solid, window, step=step, refine_motion=opts["refine_motion"])
-        rem = model.remaining(samples.points, samples.normals, opts["chunk"], progress)
-        s = rem.s
-        refined = rem.refined
-
-        through = np.empty(0, np.int64)
-        if len(rapid):
-            rapid_model = MaterialModel(rapid, solid, window, step=step, refine_motion=False)
-            bad = rapid_model.penetrating(samples.points, samples.normals, opts["gouge_tolerance"], opts["chunk"])
-            through = np.unique(rapid.segment[bad])
-        request.progress(n_chunks + 1, total, "rapid moves")
-
-        counted = {"pairs": 0}
-
-        def evaluate(uv: FloatArray) -> tuple[FloatArray, NDArray[np.int64]]:
-            d = request.surface.derivatives(uv[:, 0], uv[:, 1], order=1)
-            c = np.cross(d.Su, d.Sv)
-            with np.errstate(invalid="ignore", divide="ignore"):  # a singular point gives NaN: skipped
-                n = c / np.linalg.norm(c, axis=1, keepdims=True)
-            got = model.remaining(d.S, n, opts["chunk"])
-            counted["pairs"] += got.pairs
-            return got.s, got.pose
-
-        grid = samples.to_grid(s)
-        finite = np.isfinite(s)
-        reached_s = s[finite]
-        sharpen = _Sharpener(lambda uv: evaluate(uv)[0], request.region, samples, grid, opts["refine_peaks"])
-        # -- scallop peak -------------------------------------------------------
-        peak_uv, peak_value, peak_grid = None, 0.0, 0.0
-        if reached_s.size and reached_s.max() > 0:
-            j = int(np.argmax(np.where(finite, s, -np.inf)))
-            peak_grid = float(s[j])
-            peak_uv, peak_value = sharpen(samples.uv[j], peak_grid, +1.0, 0.0)
-        # -- deepest gouge --------------------------------------------------------
-        gouge_tol = opts["gouge_tolerance"]
-        deepest = float(-reached_s.min()) if reached_s.size else 0.0
-        gouge_uv, gouge_cl = None, None
-        if deepest > 0:
-            j = int(np.argmin(np.where(finite, s, np.inf)))
-            gouge_uv, value = sharpen(samples.uv[j], -deepest, -1.0, gouge_tol) if deepest > gouge_tol else (samples.uv[j], -deepest)
-            deepest = -value
-            pose = evaluate(np.asarray(gouge_uv, float)[None])[1][0]
-            gouge_cl = int(cut.segment[pose]) if pose >= 0 else None
-        request.progress(total, total, "virtual machining done")
-
-        A = samples.area
-        area = float(A.sum())
-        scallop = np.maximum(reached_s, 0.0)
-        gouged = finite & (s < -gouge_tol)
-        elapsed = time.perf_counter() - clock
-        all_pairs = rem.pairs + counted["pairs"]
-        report: dict[str, Any] = {
-            "verifier": self.name,
-            "scallop_tolerance_mm": h,
-            "samples": int(len(s)),
-            "sample_grid": list(samples.shape),
-            "spacing_mm": spacing,
-            "spacing_limited": bool(samples.limited),
-            "area_mm2": area,
-            "sub_poses": int(len(cut)),
-            "rapid_sub_poses": int(len(rapid)),
-            "pose_step_mm": float(step),
-            "pairs": int(all_pairs),
-            "motion_refinements": int(refined),
-            "max_scallop_mm": float(peak_value),
-            "max_scallop_at_uv": None if peak_uv is None else [float(x) for x in peak_uv],
-            "max_scallop_grid_mm": float(peak_grid),
-            "p99_scallop_mm": _weighted_quantile(scallop, A[finite], 0.99),
-            "mean_scallop_mm": float(np.average(scallop, weights=A[finite])) if scallop.size else 0.0,
-            "within_tolerance_fraction": float(A[finite & (s <= h)].sum() / area),
-            "max_gouge_mm": max(deepest, 0.0) + 0.0,
-            "max_gouge_at_uv": None if gouge_uv is None else [float(x) for x in gouge_uv],
-            "max_gouge_cl_index": gouge_cl,
-            "gouge_samples": int(gouged.sum()),
-            "gouge_fraction": float(A[gouged].sum() / area),
-            "uncut_samples": int((~finite).sum()),
-            "uncut_fraction": float(A[~finite].sum() / area),
-            "uncut_height_mm": float(cap),
-            "gouge_window_mm": float(window.depth),
-            "gouge_tolerance_mm": float(gouge_tol),
-            "rapids_through_part": int(through.size),
-            "rapids_through_part_cl_index": [int(x) for x in through[:20]],
-            "orientation": orientation,
-            "time_s": elapsed,
-            "pairs_per_second": float(all_pairs / elapsed) if elapsed > 0 else 0.0,
-        }
-        return Verification(report, samples, s, h, gouge_tol)
+        job = _prepare(request)
+        measured = _measure(request, job)
+        found = _locate(request, job, measured)
+        request.progress(job.total, job.total, "virtual machining done")
+        report = _report(self.name, job, measured, found, clock)
+        return Verification(report, job.samples, measured.remaining.s, job.h, job.opts["gouge_tolerance"])
