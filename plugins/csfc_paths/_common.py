@@ -200,6 +200,65 @@ def _feed(surface, uv: FloatArray, P: FloatArray, N: FloatArray) -> FloatArray:
     return np.vstack([f, g if ok[0] else f[-1:]])
 
 
+def _densify_chains(request: PathRequest, chains: Sequence[Chain]) -> tuple[list[FloatArray], list[IntArray], int]:
+    """Each chain densified to the chord tolerance, its cells kept at the
+    original CC points (-1 at the added ones), and the number of points added."""
+    dense_uv, dense_cells, added = [], [], 0
+    for c in chains:
+        uv_d, original = densify_uv(request.surface, np.asarray(c.uv, float), request.chord_tolerance)
+        cells = np.full((len(uv_d), 2), -1, dtype=np.int64)
+        if c.cells is not None:
+            cells[original] = c.cells
+        dense_uv.append(uv_d)
+        dense_cells.append(cells)
+        added += len(uv_d) - len(c.uv)
+    return dense_uv, dense_cells, added
+
+
+def _air(points: FloatArray, normals: FloatArray, feed: FloatArray, kinds: list[int]) -> tuple:
+    """A block of air points: NaN ``uv`` and no cell, as the module notes promise."""
+    k = len(points)
+    return (np.full((k, 2), np.nan), points, normals, feed, np.array(kinds, np.int8), np.full((k, 2), -1))
+
+
+def _in_path_order(
+    dense_uv: list[FloatArray],
+    dense_cells: list[IntArray],
+    P_all: FloatArray,
+    N_all: FloatArray,
+    feeds: list[FloatArray],
+    bounds: IntArray,
+    z_plane: float,
+) -> tuple[list[tuple], list[list[int]]]:
+    """The (uv, points, normals, feed, kinds, cells) blocks of the path, chains
+    joined by air moves, and each chain's range of point indices."""
+    parts: list[tuple] = []
+    ranges = []
+    position = 1  # after the approach point
+    for k, (uv, cells, F) in enumerate(zip(dense_uv, dense_cells, feeds)):
+        P, N = P_all[bounds[k] : bounds[k + 1]], N_all[bounds[k] : bounds[k + 1]]
+        if k == 0:  # rapid to above the first CC point
+            parts.append(_air(air_points(P[0], P[0], z_plane)[1:], N[:1], F[:1], [MoveKind.RAPID]))
+        kinds = np.full(len(P), MoveKind.FEED, dtype=np.int8)
+        kinds[0] = MoveKind.PLUNGE
+        parts.append((uv, P, N, F, kinds, cells))
+        ranges.append([position, position + len(P)])
+        position += len(P) + 2
+        if k + 1 < len(dense_uv):  # retract, rapid to above the next chain
+            P_next, N_next = P_all[bounds[k + 1]], N_all[bounds[k + 1]]
+            parts.append(
+                _air(
+                    air_points(P[-1], P_next, z_plane),
+                    np.vstack([N[-1], N_next]),
+                    np.vstack([F[-1], feeds[k + 1][0]]),
+                    [MoveKind.RETRACT, MoveKind.RAPID],
+                )
+            )
+        else:
+            parts.append(_air(air_points(P[-1], P[-1], z_plane)[:1], N[-1:], F[-1:], [MoveKind.RETRACT]))
+    return parts, ranges
+
+
 def assemble(
     request: PathRequest,
     chains: Sequence[Chain],
@@ -213,15 +272,7 @@ def assemble(
     chains = [c for c in chains if len(c.uv)]
     if not chains:
         raise InputError("the path strategy produced no CC point", source=request.source, field="path")
-    dense_uv, dense_cells, added = [], [], 0
-    for c in chains:
-        uv_d, original = densify_uv(surface, np.asarray(c.uv, float), request.chord_tolerance)
-        cells = np.full((len(uv_d), 2), -1, dtype=np.int64)
-        if c.cells is not None:
-            cells[original] = c.cells
-        dense_uv.append(uv_d)
-        dense_cells.append(cells)
-        added += len(uv_d) - len(c.uv)
+    dense_uv, dense_cells, added = _densify_chains(request, chains)
     sizes = np.array([len(u) for u in dense_uv])
     all_uv = np.vstack(dense_uv)
     P_all = surface.point(all_uv[:, 0], all_uv[:, 1])
@@ -229,39 +280,12 @@ def assemble(
     grid = request.grid
     # Highest point of the whole grid patch (holes included: an island may stand there).
     z_plane = safe_z(np.vstack([P_all, surface.point(grid.U, grid.V).reshape(-1, 3)]), safe_height)
-
-    parts: list[tuple] = []  # (uv, points, normals, feed, kinds, cells) blocks, in path order
-
-    def air(points: FloatArray, normals: FloatArray, feed: FloatArray, kinds: list[int]) -> None:
-        k = len(points)
-        parts.append((np.full((k, 2), np.nan), points, normals, feed, np.array(kinds, np.int8), np.full((k, 2), -1)))
-
     bounds = np.r_[0, np.cumsum(sizes)]
     feeds = [
         _feed(surface, uv, P_all[bounds[k] : bounds[k + 1]], N_all[bounds[k] : bounds[k + 1]])
         for k, uv in enumerate(dense_uv)
     ]
-    ranges = []
-    position = 1  # after the approach point
-    for k, (uv, cells, F) in enumerate(zip(dense_uv, dense_cells, feeds)):
-        P, N = P_all[bounds[k] : bounds[k + 1]], N_all[bounds[k] : bounds[k + 1]]
-        if k == 0:  # rapid to above the first CC point
-            air(air_points(P[0], P[0], z_plane)[1:], N[:1], F[:1], [MoveKind.RAPID])
-        kinds = np.full(len(P), MoveKind.FEED, dtype=np.int8)
-        kinds[0] = MoveKind.PLUNGE
-        parts.append((uv, P, N, F, kinds, cells))
-        ranges.append([position, position + len(P)])
-        position += len(P) + 2
-        if k + 1 < len(dense_uv):  # retract, rapid to above the next chain
-            P_next, N_next = P_all[bounds[k + 1]], N_all[bounds[k + 1]]
-            air(
-                air_points(P[-1], P_next, z_plane),
-                np.vstack([N[-1], N_next]),
-                np.vstack([F[-1], feeds[k + 1][0]]),
-                [MoveKind.RETRACT, MoveKind.RAPID],
-            )
-        else:
-            air(air_points(P[-1], P[-1], z_plane)[:1], N[-1:], F[-1:], [MoveKind.RETRACT])
+    parts, ranges = _in_path_order(dense_uv, dense_cells, P_all, N_all, feeds, bounds, z_plane)
     uv_out, P_out, N_out, F_out, K_out, C_out = (np.concatenate(x) for x in zip(*parts))
 
     out_info: dict[str, Any] = {
