@@ -60,16 +60,45 @@ def grid_report(
         midpoint, W and T in mm, the family and the node indices),
         ``iterations`` and ``time_s``.
     """
-    active = grid.active
     if pairs is None:
-        pairs = grid_pairs(grid.nodes(), active, strip, families)
-    xi, eta = pairs
+        pairs = grid_pairs(grid.nodes(), grid.active, strip, families)
+    report: dict[str, Any] = {
+        **_cell_quality(grid),
+        "families": families,
+        **_constraint(*pairs),
+        "iterations": None if iterations is None else int(iterations),
+        "time_s": float(elapsed),
+    }
+    if extra:
+        report.update(extra)
+    return report
+
+
+def _cell_quality(grid: Grid) -> dict[str, Any]:
+    """Node and cell counts and the corner Jacobians of the active cells
+    (the first entries of the report, in its order)."""
+    active = grid.active
     J = grid.corner_jacobians().min(axis=0)
+    # A node is active when one of the (up to four) cells around it is.
     node_active = np.zeros(grid.node_shape, bool)
     for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1)):
         node_active[di : di + active.shape[0], dj : dj + active.shape[1]] |= active
     Ja = J[active]
-    records = []
+    return {
+        "node_shape": [int(grid.node_shape[0]), int(grid.node_shape[1])],
+        "nodes": int(node_active.sum()),
+        "nodes_total": int(np.prod(grid.node_shape)),
+        "cells": int(active.sum()),
+        "cells_total": int(active.size),
+        "min_jacobian": float(Ja.min()) if Ja.size else float("nan"),
+        "max_jacobian": float(Ja.max()) if Ja.size else float("nan"),
+        "folded_cells": int((J <= 0).sum()),
+    }
+
+
+def _constraint(xi: PairField, eta: PairField) -> dict[str, Any]:
+    """The scallop constraint W <= T over both pair families, worst violations first."""
+    records: list[dict[str, Any]] = []
     checked = 0
     violating = 0
     no_strip = 0
@@ -80,51 +109,47 @@ def grid_report(
         no_strip += int((act & ~np.isfinite(field.T)).sum())
         if not np.any(act):
             continue
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ratio = np.where(act, field.W / field.T, -np.inf)
-        worst_ratio = max(worst_ratio, float(ratio.max()))
-        bad = act & (field.W > field.T)
-        violating += int(bad.sum())
-        for flat in np.argsort(ratio, axis=None)[::-1][:WORST]:
-            idx = np.unravel_index(flat, ratio.shape)
-            if not bad[idx]:
-                break
-            i, j = int(idx[0]), int(idx[1])
-            other = [i + 1, j] if name == "xi" else [i, j + 1]
-            mid = 0.5 * (field.a[idx] + field.b[idx])
-            records.append(
-                {
-                    "family": name,
-                    "nodes": [[i, j], other],
-                    "uv": [float(mid[0]), float(mid[1])],
-                    "W_mm": float(field.W[idx]),
-                    "T_mm": float(field.T[idx]),
-                    "ratio": float(ratio[idx]),
-                }
-            )
+        family_worst, family_violating, family_records = _family_violations(name, field)
+        worst_ratio = max(worst_ratio, family_worst)
+        violating += family_violating
+        records.extend(family_records)
     records.sort(key=lambda r: -r["ratio"])
-    report: dict[str, Any] = {
-        "node_shape": [int(grid.node_shape[0]), int(grid.node_shape[1])],
-        "nodes": int(node_active.sum()),
-        "nodes_total": int(np.prod(grid.node_shape)),
-        "cells": int(active.sum()),
-        "cells_total": int(active.size),
-        "min_jacobian": float(Ja.min()) if Ja.size else float("nan"),
-        "max_jacobian": float(Ja.max()) if Ja.size else float("nan"),
-        "folded_cells": int((J <= 0).sum()),
-        "families": families,
+    return {
         "pairs": checked,
         "worst_ratio": worst_ratio,
         "violating_pairs": violating,
         "pairs_without_strip": no_strip,
         "feasible": violating == 0,
         "worst_violations": records[:WORST],
-        "iterations": None if iterations is None else int(iterations),
-        "time_s": float(elapsed),
     }
-    if extra:
-        report.update(extra)
-    return report
+
+
+def _family_violations(name: str, field: PairField) -> tuple[float, int, list[dict[str, Any]]]:
+    """Largest W/T, number of violations and the ``WORST`` worst ones of one
+    family: per family, so that the report can list the worst of both."""
+    act = field.active
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(act, field.W / field.T, -np.inf)
+    bad = act & (field.W > field.T)
+    records = []
+    for flat in np.argsort(ratio, axis=None)[::-1][:WORST]:
+        idx = np.unravel_index(flat, ratio.shape)
+        if not bad[idx]:
+            break
+        i, j = int(idx[0]), int(idx[1])
+        other = [i + 1, j] if name == "xi" else [i, j + 1]
+        mid = 0.5 * (field.a[idx] + field.b[idx])
+        records.append(
+            {
+                "family": name,
+                "nodes": [[i, j], other],
+                "uv": [float(mid[0]), float(mid[1])],
+                "W_mm": float(field.W[idx]),
+                "T_mm": float(field.T[idx]),
+                "ratio": float(ratio[idx]),
+            }
+        )
+    return float(ratio.max()), int(bad.sum()), records
 
 
 def summary_line(report: dict[str, Any]) -> str:
