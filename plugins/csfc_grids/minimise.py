@@ -54,15 +54,20 @@ class Curve(Protocol):
 
     length: float
 
-    def at(self, t: FloatArray) -> FloatArray: ...
+    def at(self, t: FloatArray) -> FloatArray:
+        """Points at arc length ``t``, shape ``t.shape + (2,)``."""
 
-    def tangent(self, t: FloatArray) -> FloatArray: ...
+    def tangent(self, t: FloatArray) -> FloatArray:
+        """Unit tangent ``dc/dt``: the chain rule of a sliding node."""
 
-    def project(self, points: FloatArray) -> FloatArray: ...
+    def project(self, points: FloatArray) -> FloatArray:
+        """Arc length of the nearest point of the curve to each point."""
 
 
 @dataclass
 class _SideNodes:
+    """A side with the grid nodes on it, so that the node order of ``x`` is fixed once."""
+
     side: Curve
     index: tuple[NDArray[np.intp], NDArray[np.intp]]  # node indices without the corners
 

@@ -302,6 +302,7 @@ def _boundary_counts(real: BoolArray, succ0: IntArray, merges: _Merges) -> tuple
     """
 
     def crossing(x: IntArray, y: IntArray) -> IntArray:
+        """1 where the edge x -> y joins a real and a virtual vertex."""
         return (real[x] != real[y]).astype(np.int64)
 
     m = merges
