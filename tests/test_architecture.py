@@ -70,8 +70,11 @@ def imports(module: str, path: Path, *, module_level_only: bool) -> set[str]:
     return {name for name in found if name in MODULES}
 
 
-def test_no_module_level_import_cycle():
-    graph = {m: imports(m, p, module_level_only=True) - {m} for m, p in MODULES.items()}
+@pytest.mark.parametrize("module_level_only", [True, False], ids=["at-import", "with-function-imports"])
+def test_no_import_cycle(module_level_only):
+    """No cycle among the imports a module runs when it is imported, nor among all its imports
+    (those inside functions too): a lazy import must not hide a dependency that runs both ways."""
+    graph = {m: imports(m, p, module_level_only=module_level_only) - {m} for m, p in MODULES.items()}
     state: dict[str, int] = {}
     stack: list[str] = []
 
