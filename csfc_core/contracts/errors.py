@@ -2,8 +2,9 @@
 
 Every error a user can cause by what they wrote (a job file, a DXF, a CLI flag)
 is an :class:`InputError`. The CLI prints it as one line,
-``error: <file>: <field>: <reason>``, and exits with code 2. Anything else that
-escapes is a bug in csfc and exits with code 1.
+``error: <file>: <field>: <reason>``, and exits with code 2. A result that fails
+its verdict is an :class:`OutOfToleranceError` (exit code 3, every file still
+written). Anything else that escapes is a bug in csfc and exits with code 1.
 """
 
 from __future__ import annotations
@@ -11,6 +12,9 @@ from __future__ import annotations
 
 class CsfcError(Exception):
     """Base class of every error csfc raises on purpose."""
+
+    #: The exit code of the command that ends with this error.
+    exit_code = 2
 
 
 class InputError(CsfcError):
@@ -59,6 +63,12 @@ class NotAvailableError(InputError):
 
 class PluginConflictError(CsfcError):
     """Two plugins registered the same kind and name."""
+
+
+class OutOfToleranceError(CsfcError):
+    """A verified result failed its verdict (scallop, uncut area, gouge, rapids, holes): exit code 3."""
+
+    exit_code = 3
 
 
 class PluginError(CsfcError):

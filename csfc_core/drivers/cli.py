@@ -1,7 +1,9 @@
 """The ``csfc`` command line (typer). Thin: parse, call the pipeline, print.
 
-Exit codes: 0 success; 2 invalid input (one ``error:`` line on stderr, no
-traceback unless ``--debug``); 1 internal error.
+Exit codes: 0 success (a verified run passed its verdict); 2 invalid input (one
+``error:`` line on stderr, no traceback unless ``--debug``); 3 out of tolerance
+(the verdict failed: every file is written, one ``error: out of tolerance: ...``
+line names the reasons); 130 interrupted; 1 internal error.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import typer
 from rich.console import Console
 
 from csfc_core import __version__
-from csfc_core.contracts.errors import CsfcError, InputError
+from csfc_core.contracts.errors import CsfcError, InputError, OutOfToleranceError
 from csfc_core.contracts.interfaces import Progress
 
 # typer ships (or depends on) click; take its exception classes from typer
@@ -139,6 +141,23 @@ def run(
             result = run_job(loaded, _registry(), until=until.value if until else None, verify=not no_verify, progress=progress)
     written = result.outputs.commit(out)
     _summarise(result, written)
+    _enforce(result.report.get("verdict", {}))
+
+
+def _enforce_rows(rows: list[dict], what: str) -> None:
+    """Exit 3 when any cell of a table has no passing result (its verdict failed or it did not run)."""
+    from csfc_core.drivers.compare import failed
+
+    bad = [r for r in rows if failed(r)]
+    if bad:
+        names = ", ".join(str(r.get("folder", "?")) for r in bad[:6]) + (", ..." if len(bad) > 6 else "")
+        raise OutOfToleranceError(f"out of tolerance: {len(bad)} of {len(rows)} {what} failed ({names}); see the status column")
+
+
+def _enforce(verdict: dict) -> None:
+    """Exit 3 (after every file is written) when the verdict failed."""
+    if verdict.get("status") == "fail":
+        raise OutOfToleranceError("out of tolerance: " + "; ".join(verdict["reasons"]))
 
 
 @app.command()
@@ -181,6 +200,10 @@ def _summarise(result, written: list[Path]) -> None:
             f"uncut {100 * verification.get('uncut_fraction', float('nan')):.2f} %",
             markup=False,
         )
+    if "verdict" in report:
+        from csfc_core.stages.verdict import summary
+
+        stdout.print(f"verdict: {summary(report['verdict'])}", markup=False)
     stdout.print(f"wrote {len(written)} files to {written[0].parent if written else '-'}", markup=False)
 
 
@@ -209,9 +232,8 @@ def compare(
             processes=processes,
             console=stdout,
         )
-    failed = sum(r.get("status") != "ok" for r in rows)
-    stdout.print(f"wrote compare.json/.md/.csv, report.html and {len(rows)} cell folders to {out}"
-                 + (f" ({failed} cells failed)" if failed else ""), markup=False)
+    stdout.print(f"wrote compare.json/.md/.csv, report.html and {len(rows)} cell folders to {out}", markup=False)
+    _enforce_rows(rows, "cells")
 
 
 @app.command()
@@ -226,9 +248,8 @@ def sweep(
 
     spec = load_sweep(file, _registry())
     rows = run_sweep(spec, out, dask=dask, processes=processes, console=stdout)
-    failed = sum(r.get("status") != "ok" for r in rows)
-    stdout.print(f"wrote sweep.json/.md/.csv, sweep.png, report.html and {len(rows)} point folders to {out}"
-                 + (f" ({failed} points failed)" if failed else ""), markup=False)
+    stdout.print(f"wrote sweep.json/.md/.csv, sweep.png, report.html and {len(rows)} point folders to {out}", markup=False)
+    _enforce_rows(rows, "points")
 
 
 @app.command()
@@ -259,12 +280,18 @@ def verify(
         f"uncut {100 * report['uncut_fraction']:.2f} %",
         markup=False,
     )
+    from csfc_core.stages.verdict import judge, summary
+
+    verdict = judge(report, scallop=h, gouge_limit=loaded.chord_tolerance)
+    stdout.print(f"verdict: {summary(verdict)}", markup=False)
     if out is not None:
         files = OutputSet()
-        files.add_json("verify.json", {k: v for k, v in report.items() if k not in ("time_s", "pairs_per_second")})
+        kept = {k: v for k, v in report.items() if k not in ("time_s", "pairs_per_second")}
+        files.add_json("verify.json", {**kept, "verdict": verdict})
         if png is not None:
             files.add("scallop.png", png)
         files.commit(out)
+    _enforce(verdict)
 
 
 @app.command()
@@ -338,10 +365,10 @@ def main(argv: list[str] | None = None) -> int:
         stderr.print("error: aborted", markup=False)
         return 130
     except CsfcError as exc:
-        if debug:
+        if debug and exc.exit_code == 2:
             raise
         stderr.print(f"error: {exc}", markup=False)
-        return 2
+        return exc.exit_code
     except Exception as exc:  # a bug in csfc: say so, briefly
         if debug:
             raise

@@ -140,6 +140,28 @@ def grid_key(job: Job) -> str:
 
 
 # ------------------------------------------------------------------ running
+#: Row statuses of cells that ran (the rest are ``error: ...`` or ``internal error: ...``).
+RAN = ("pass", "fail", "unverified")
+
+
+def ran(row: Mapping[str, Any]) -> bool:
+    """Whether the cell produced a result (whatever its verdict)."""
+    return str(row.get("status", "")).split(":")[0] in RAN
+
+
+def failed(row: Mapping[str, Any]) -> bool:
+    """Whether the cell has no passing result: its verdict failed, or it did not run."""
+    status = str(row.get("status", "")).split(":")[0]
+    return status != "pass" and status != "unverified"
+
+
+def row_status(report: Mapping[str, Any]) -> str:
+    """``pass``, ``fail: reasons`` or ``unverified: why``, from the run's verdict."""
+    from csfc_core.stages.verdict import summary
+
+    return summary(report["verdict"])
+
+
 def row_metrics(report: Mapping[str, Any]) -> dict[str, Any]:
     """The table's figures from a run report."""
     path = report.get("path", {})
@@ -214,7 +236,7 @@ def run_group(jobs: list[Job]) -> list[Outcome]:
         except Exception as exc:
             outcomes.append(_failed(exc, grid_seconds + time.perf_counter() - clock, job.source))
             continue
-        row = {"status": "ok", **row_metrics(result.report)}
+        row = {"status": row_status(result.report), **row_metrics(result.report)}
         timing = {k: float(v) for k, v in result.timing.items()}
         timing["compute_s"] = grid_seconds + time.perf_counter() - clock
         files = {name: data for name, data in result.outputs.files.items() if name != "timing.json"}
@@ -406,7 +428,7 @@ def _chart(name: str, rows: list[dict[str, Any]], bound: dict[str, Any] | None) 
 
     return compare_bars_png(
         [r["folder"] for r in rows],
-        [r.get("path_length_mm") if r.get("status") == "ok" else None for r in rows],
+        [r.get("path_length_mm") if ran(r) else None for r in rows],
         [r.get("machining_time_s") for r in rows],
         bound_mm=bound["lower_bound_mm"] if bound else None,
         paper_mm=[r.get("paper_mm") for r in rows],

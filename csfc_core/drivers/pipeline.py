@@ -20,6 +20,7 @@ from csfc_core.contracts.model import Grid
 from csfc_core.contracts.registry import Registry
 from csfc_core.drivers import steps
 from csfc_core.drivers.run_state import RunState, Setup
+from csfc_core.stages.verdict import unverified
 
 @dataclass(frozen=True)
 class Stage:
@@ -66,8 +67,9 @@ STAGES: tuple[Stage, ...] = (
           "Write the programs: APT CLDATA always, and one program per postprocessor named in the job.",
           report=("programs",), writes=("toolpath.cl", "{job}{ext}")),
     Stage("verify", "verifier", "verify.verifier", steps.verify_stage,
-          "Machine the CL path virtually: scallop heights, gouges and uncut area.",
-          report=("verification",), writes=("scallop.png",), wanted=steps.verify_wanted),
+          "Machine the CL path virtually: scallop heights, gouges and uncut area, by distance from the "
+          "boundary; the verdict (pass or fail, and why).",
+          report=("verification", "verdict"), writes=("scallop.png",), wanted=steps.verify_wanted),
 )
 
 #: Files every run writes, whatever its last stage.
@@ -119,6 +121,10 @@ def run_job(
         _run_stage(state, STAGES[index], index)
     if "verification" not in state.report:
         state.report["verification"] = {"status": "skipped"}
+        state.report["verdict"] = unverified(
+            "verification skipped (--no-verify or [verify] enabled = false)" if last == len(STAGES) - 1
+            else f"the run stopped after the {STAGES[last].name} stage"
+        )
     state.report["job"] = job.name
     _finish(state)
     return state

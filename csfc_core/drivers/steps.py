@@ -297,10 +297,13 @@ def post_stage(state: RunState) -> None:
 
 def verify_stage(state: RunState) -> None:
     """Machine the CL path virtually; the report goes into report.json, the map into scallop.png."""
+    from csfc_core.stages.verdict import judge
+
     report, png = verify_toolpath(state.setup, state.path, state.registry, state.progress)
     if png is not None:
         state.outputs.add("scallop.png", png)
     state.report["verification"] = report
+    state.report["verdict"] = judge(report, scallop=state.job.scallop, gouge_limit=state.job.chord_tolerance)
 
 
 def verify_wanted(state: RunState) -> bool:

@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from csfc_core.drivers.compare import COLUMNS, Outcome, csv_text, failed_row, row_metrics
+from csfc_core.drivers.compare import COLUMNS, Outcome, csv_text, failed_row, ran, row_metrics, row_status
 from csfc_core.drivers.pipeline import stage_names
 from csfc_core.contracts.errors import InputError, NotAvailableError
 from csfc_core.contracts.job import CORE_SECTIONS, Job, load_job, load_job_text, read_toml_file, validate_job
@@ -220,7 +220,7 @@ def run_point(job: Job, until: str, plots: bool, bound: bool) -> Outcome:
     try:
         registry = default_registry()
         result = run_job(job, registry, until=until, verify=True, plots=plots)
-        row = {"status": "ok", **row_metrics(result.report)}
+        row = {"status": row_status(result.report), **row_metrics(result.report)}
         if until == "grid":
             row.pop("path_length_mm", None)
         if bound and row.get("path_length_mm"):
@@ -340,7 +340,7 @@ def _plot(sweep: Sweep, rows: list[dict[str, Any]]) -> bytes:
     x_name = sweep.settings["x"]
     x = next((p for p in sweep.parameters if x_name in (p.name, p.path)), None) if x_name else None
     x = x or next((p for p in sweep.parameters if _numeric(p.values)), None)
-    ok = [r.get("status") == "ok" for r in rows]
+    ok = [ran(r) for r in rows]
     if x is None:  # nothing numeric to plot against: one bar per point
         labels = [", ".join(f"{p.name}={r[p.name]}" for p in sweep.parameters) for r in rows]
         return compare_bars_png(labels, [r.get("path_length_mm") if k else None for r, k in zip(rows, ok)],

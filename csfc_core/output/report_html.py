@@ -182,7 +182,7 @@ def table_page(
 ) -> str:
     """A page with one results table (``columns``: (key, heading)) and figures (caption, PNG)."""
     body = table([h for _, h in columns], [[r.get(k) for k, _ in columns] for r in rows])
-    failed = [r for r in rows if str(r.get("status", "ok")) != "ok"]
+    failed = [r for r in rows if str(r.get("status", "pass")).split(":")[0] not in ("pass", "unverified")]
     parts = [section("results", body)]
     if failed:
         notes = "".join(f"<li><b>{esc(r.get('folder', ''))}</b>: {esc(r.get('status'))}</li>" for r in failed)

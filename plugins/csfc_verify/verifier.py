@@ -54,6 +54,7 @@ from .sampling import SampleGrid, sample_grid
 from .scallop_map import scallop_png
 from .motion import SubPoses, sub_poses
 from .tool_solid import ToolSolid
+from .zones import boundary_depth, zone_masks, zone_report
 
 FloatArray = NDArray[np.float64]
 
@@ -72,6 +73,9 @@ OPTIONS = Schema(
         Option("chunk", INTEGER, "Samples processed together (bounds the memory: roughly 100 pairs of 150 bytes each per sample; small chunks stay in cache).", default=2048, gt=0),
         Option("refine_motion", BOOLEAN, "Refine each minimum on the continuous motion between sub-poses.", default=True),
         Option("refine_peaks", INTEGER, "Largest scallops (and deepest gouges) sharpened by a search in (u, v); 0 turns it off.", default=32, ge=0),
+        Option("edge_margin", NUMBER, "Samples closer than this to a boundary form the `edge` zone: reported, not judged (the sample grid straddles the edge there).", default=0.5, unit="mm", ge=0),
+        Option("scallop_slack", NUMBER, "Allowance over the scallop tolerance for the verifier's sampling: a scallop is over the limit above (1 + slack) h.", default=0.1, ge=0, le=0.1),
+        Option("check_holes", BOOLEAN, "Sample inside every hole and count where the tool finishes it (holes are keep-out).", default=True),
     ]
 )
 
@@ -173,6 +177,11 @@ class _Job:
     cut: SubPoses
     rapid: SubPoses
     n_chunks: int
+    #: Depth (mm) of every sample below the nearest boundary of the region.
+    depth: FloatArray
+    #: Samples inside the holes, each with its depth inside its hole (None: not checked).
+    hole_samples: SampleGrid | None
+    hole_depth: FloatArray
 
     @property
     def total(self) -> int:
@@ -201,7 +210,28 @@ def _prepare(request: VerifyRequest) -> _Job:
     cut = sub_poses(tips, axes, kinds, CUTTING, step=step, lever=lever)
     rapid = sub_poses(tips, axes, kinds, RAPID, step=max(step, spacing), lever=lever, include_start=False)
     n_chunks = -(-len(samples.points) // opts["chunk"])
-    return _Job(opts, h, orientation, solid, samples, cap, window, step, cut, rapid, n_chunks)
+    loops = request.region.boundary_curves()
+    depth = boundary_depth(request.surface, loops, samples.points, step=spacing / 2)
+    hole_samples, hole_depth = _hole_samples(request, spacing, opts)
+    return _Job(opts, h, orientation, solid, samples, cap, window, step, cut, rapid, n_chunks, depth, hole_samples, hole_depth)
+
+
+def _hole_samples(request: VerifyRequest, spacing: float, opts: dict[str, Any]) -> tuple[SampleGrid | None, FloatArray]:
+    """Samples inside the region's holes (keep-out: the tool must not finish them) and their depth."""
+    from csfc_core.contracts.region import Region
+
+    holes = request.region.holes
+    if not (opts["check_holes"] and holes):
+        return None, np.empty(0)
+    grids = [sample_grid(request.surface, Region(hole), spacing, opts["max_samples"]) for hole in holes]
+    points = np.concatenate([g.points for g in grids])
+    depth = boundary_depth(request.surface, request.region.boundary_curves(), points, step=spacing / 2)
+    merged = SampleGrid(
+        u=np.empty(0), v=np.empty(0), mask=np.zeros((0, 0), bool), uv=np.concatenate([g.uv for g in grids]),
+        points=points, normals=np.concatenate([g.normals for g in grids]), area=np.concatenate([g.area for g in grids]),
+        spacing=spacing, limited=any(g.limited for g in grids), du=0.0, dv=0.0,
+    )
+    return merged, depth
 
 
 @dataclass
@@ -211,6 +241,7 @@ class _Measured:
     model: MaterialModel
     remaining: Remaining
     through: NDArray[np.int64]  # CL indices of the rapid moves that pass through the part
+    hole_s: FloatArray  # s* at the hole samples (empty when holes are not checked)
 
 
 def _measure(request: VerifyRequest, job: _Job) -> _Measured:
@@ -228,7 +259,10 @@ def _measure(request: VerifyRequest, job: _Job) -> _Measured:
         bad = rapid_model.penetrating(samples.points, samples.normals, opts["gouge_tolerance"], opts["chunk"])
         through = np.unique(job.rapid.segment[bad])
     request.progress(job.n_chunks + 1, job.total, "rapid moves")
-    return _Measured(model, rem, through)
+    hole_s = np.empty(0)
+    if job.hole_samples is not None:
+        hole_s = model.remaining(job.hole_samples.points, job.hole_samples.normals, opts["chunk"]).s
+    return _Measured(model, rem, through, hole_s)
 
 
 class _Probe:
@@ -263,6 +297,7 @@ class _Extremes:
     gouge_uv: FloatArray | None
     gouge_cl: int | None
     pairs: int  # evaluated by the searches
+    peak_depth: float  # depth of the sharpened peak below the nearest boundary (mm)
 
 
 def _locate(request: VerifyRequest, job: _Job, measured: _Measured) -> _Extremes:
@@ -287,7 +322,11 @@ def _locate(request: VerifyRequest, job: _Job, measured: _Measured) -> _Extremes
         deepest = -value
         pose = probe(np.asarray(gouge_uv, float)[None])[1][0]
         gouge_cl = int(job.cut.segment[pose]) if pose >= 0 else None
-    return _Extremes(peak_uv, peak_value, peak_grid, deepest, gouge_uv, gouge_cl, probe.pairs)
+    peak_depth = np.inf
+    if peak_uv is not None:
+        at = request.surface.point(np.asarray(peak_uv[:1], float), np.asarray(peak_uv[1:], float))
+        peak_depth = float(boundary_depth(request.surface, request.region.boundary_curves(), at, job.samples.spacing / 2)[0])
+    return _Extremes(peak_uv, peak_value, peak_grid, deepest, gouge_uv, gouge_cl, probe.pairs, peak_depth)
 
 
 def _report(name: str, job: _Job, measured: _Measured, found: _Extremes, clock: float) -> dict[str, Any]:
@@ -334,9 +373,45 @@ def _report(name: str, job: _Job, measured: _Measured, found: _Extremes, clock: 
         "rapids_through_part": int(measured.through.size),
         "rapids_through_part_cl_index": [int(x) for x in measured.through[:20]],
         "orientation": job.orientation,
+        **_zones_report(job, measured, found),
         "time_s": elapsed,
         "pairs_per_second": float(all_pairs / elapsed) if elapsed > 0 else 0.0,
     }
+
+
+def _zones_report(job: _Job, measured: _Measured, found: _Extremes) -> dict[str, Any]:
+    """Statistics by distance from the boundary, the judged samples, and the holes.
+
+    ``judged`` covers every sample at least ``edge_margin`` inside the region
+    (the band and the inner zone); its maximum includes the sharpened peak when
+    that lies there too.
+    """
+    opts, h, s, A = job.opts, job.h, measured.remaining.s, job.samples.area
+    margin, slack, radius = float(opts["edge_margin"]), float(opts["scallop_slack"]), float(job.solid.radius)
+    masks = zone_masks(job.depth, margin, radius)
+    spans = {"edge": (0.0, margin), "band": (margin, max(radius, margin)), "inner": (max(radius, margin), np.inf)}
+    zones = {name: zone_report(s, A, mask, h, slack, spans[name]) for name, mask in masks.items()}
+    judged = zone_report(s, A, ~masks["edge"], h, slack, (margin, np.inf))
+    if found.peak_depth >= margin:
+        judged["max_scallop_mm"] = max(judged["max_scallop_mm"], float(found.peak_value))
+    out: dict[str, Any] = {
+        "edge_margin_mm": margin,
+        "scallop_slack": slack,
+        "scallop_limit_mm": (1.0 + slack) * h,
+        "zones": zones,
+        "judged": judged,
+    }
+    if job.hole_samples is not None:
+        deep = job.hole_depth >= margin
+        hole_s = measured.hole_s
+        machined = deep & np.isfinite(hole_s) & (hole_s <= h)
+        area = job.hole_samples.area
+        out["holes"] = {
+            "samples": int(deep.sum()),
+            "machined_samples": int(machined.sum()),
+            "machined_fraction": float(area[machined].sum() / area[deep].sum()) if deep.any() else 0.0,
+        }
+    return out
 
 
 class NBufferVerifier(Verifier):

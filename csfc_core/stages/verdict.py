@@ -1,0 +1,83 @@
+"""The verdict of a verified run: ``pass`` or ``fail``, and the reasons.
+
+A finishing path is judged before its length means anything. A run fails when
+its verification finds any of:
+
+* a scallop over the tolerance, beyond the verifier's sampling slack
+  (``scallop_limit_mm``, at most 10 % over ``h``), on the samples at least
+  ``edge_margin_mm`` inside the region (the ``judged`` samples);
+* an uncut sample among them (one no cutting pose reached);
+* a gouge deeper than the chord tolerance (straight moves may cut that far
+  below a curved surface by design, no further);
+* a rapid move through the part;
+* a hole machined (holes are keep-out: no pose may finish their surface).
+
+A run that skipped verification is ``unverified``. ``csfc run`` still writes
+every file on a fail, prints one ``error: out of tolerance: ...`` line and
+exits with code 3.
+
+Examples
+--------
+>>> v = {"judged": {"max_scallop_mm": 0.125, "uncut_samples": 0}, "scallop_limit_mm": 0.11,
+...      "max_gouge_mm": 0.0, "rapids_through_part": 0}
+>>> verdict = judge(v, scallop=0.1, gouge_limit=0.005)
+>>> verdict["status"], verdict["reasons"]
+('fail', ['max scallop 0.125 mm over the limit 0.11 mm (tolerance 0.1 mm + sampling slack)'])
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+#: Sampling slack assumed for a verifier that does not report its own ``scallop_limit_mm``.
+DEFAULT_SLACK = 0.1
+
+
+def unverified(reason: str) -> dict[str, Any]:
+    """The verdict of a run whose CL path was not machined virtually."""
+    return {"status": "unverified", "reasons": [reason]}
+
+
+def judge(verification: Mapping[str, Any], *, scallop: float, gouge_limit: float) -> dict[str, Any]:
+    """The verdict on one verification report (keys of the built-in ``nbuffer`` verifier;
+    a third-party verifier that reports only the totals is judged on those)."""
+    judged = verification.get("judged", verification)
+    limit = float(verification.get("scallop_limit_mm", (1.0 + DEFAULT_SLACK) * scallop))
+    measured = {
+        "max_scallop_mm": float(judged.get("max_scallop_mm", verification.get("max_scallop_mm", 0.0))),
+        "uncut_samples": int(judged.get("uncut_samples", verification.get("uncut_samples", 0))),
+        "max_gouge_mm": float(verification.get("max_gouge_mm", 0.0)),
+        "rapids_through_part": int(verification.get("rapids_through_part", 0)),
+        "holes_machined_samples": int(verification.get("holes", {}).get("machined_samples", 0)),
+    }
+    reasons = []
+    if measured["max_scallop_mm"] > limit:
+        reasons.append(
+            f"max scallop {measured['max_scallop_mm']:.4g} mm over the limit {limit:.4g} mm "
+            f"(tolerance {scallop:g} mm + sampling slack)"
+        )
+    if measured["uncut_samples"]:
+        share = float(judged.get("uncut_fraction", 0.0))
+        reasons.append(f"{measured['uncut_samples']} samples uncut ({100 * share:.2f} % of the judged area)")
+    if measured["max_gouge_mm"] > gouge_limit:
+        reasons.append(f"gouge {measured['max_gouge_mm']:.4g} mm deeper than the chord tolerance {gouge_limit:g} mm")
+    if measured["rapids_through_part"]:
+        reasons.append(f"{measured['rapids_through_part']} rapid moves through the part")
+    if measured["holes_machined_samples"]:
+        reasons.append(f"a hole machined ({measured['holes_machined_samples']} samples inside holes finished)")
+    return {
+        "status": "fail" if reasons else "pass",
+        "reasons": reasons,
+        "limits": {
+            "scallop_mm": limit,
+            "gouge_mm": gouge_limit,
+            "edge_margin_mm": verification.get("edge_margin_mm"),
+        },
+        "measured": measured,
+    }
+
+
+def summary(verdict: Mapping[str, Any]) -> str:
+    """One line: ``pass``, ``unverified: why`` or ``fail: reason; reason``."""
+    reasons = "; ".join(verdict.get("reasons", []))
+    return verdict["status"] if verdict["status"] == "pass" or not reasons else f"{verdict['status']}: {reasons}"
