@@ -6,8 +6,9 @@ module; its blocks run in order, in a fresh temporary folder per page:
 * ```` ```python ```` blocks run in one namespace per page (``>>>`` blocks are
   doctests); their ``assert`` lines are the checks.
 * ```` ```console ```` blocks are shell sessions: each ``$ command`` runs in
-  bash (``set -o pipefail``) and must exit with 0, or with 2 when the
-  expected output starts with ``error:``. Lines after a command are its
+  bash (``set -o pipefail``) and must exit with 0, with 2 when the
+  expected output starts with ``error:``, or with 3 when it shows the line
+  ``error: out of tolerance: ...`` of a failed verdict. Lines after a command are its
   expected output (stdout and stderr together), compared like a doctest with
   ``...`` as a wildcard and whitespace normalised; no lines: not compared.
 * A fenced block with a ``title="path"`` (```` ```toml title="job.toml" ````)
@@ -149,7 +150,7 @@ def evaluate_console(example: Example) -> str | None:
             text=True,
             timeout=COMMAND_TIMEOUT,
         )
-        want_code = 2 if expected.startswith("error:") else 0
+        want_code = 2 if expected.startswith("error:") else 3 if "error: out of tolerance:" in expected else 0
         if proc.returncode != want_code:
             return f"$ {command}\nexit code {proc.returncode} (expected {want_code}); output:\n{proc.stdout[-4000:]}"
         if expected and not CHECKER.check_output(expected + "\n", proc.stdout, FLAGS):
