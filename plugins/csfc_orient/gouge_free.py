@@ -252,6 +252,11 @@ def _planned_lead(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_]) -> 
 
 #: A change of feed direction larger than this is a turn of the path, taken on the spot.
 PIVOT_TURN_DEG = 20.0
+#: Largest change of feed direction between consecutive poses of a turn on the spot. The tool
+#: arrives at the corner with the feed it came with (its strip ends there, not a tool radius
+#: before) and turns about the contact point; between two poses the tip moves on the chord, which
+#: falls short of the circle of tip positions by ``r (1 - cos(step / 2))``, under 1 % of r here.
+PIVOT_STEP_DEG = 15.0
 
 
 def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpath, Poses]:
@@ -263,6 +268,7 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
     are oriented again in later passes.
     """
     step = np.radians(orienter.options.max_axis_step_deg)
+    path = _sweep_chain_ends(path)
     on = np.all(np.isfinite(path.uv), axis=1)
     poses = _poses(orienter, path, Poses.empty(len(path)), np.flatnonzero(on))
     added_total = 0
@@ -273,11 +279,15 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
         ang = np.zeros(len(path) - 1)
         ang[feed_seg] = _angle(A[k[feed_seg] - 1], A[k[feed_seg]])
         splits = np.where(feed_seg, np.ceil(ang / step).astype(int), 1)
-        # A turn of the path (not a change of the surface) is taken by turning about the contact point.
+        # A turn of the path (not a change of the surface) is taken by turning about the contact
+        # point, however little the axis changes: a CC point carries the feed of the segment it
+        # starts, so without the arrival pose the tool would leave the incoming track a tool radius
+        # early (the disc trails the contact point) and cut the chord across the corner instead.
         turn = np.zeros(len(path) - 1)
         turn[feed_seg] = _angle(path.feed[k[feed_seg] - 1], path.feed[k[feed_seg]])
-        pivot = (splits > 1) & (turn > np.radians(PIVOT_TURN_DEG))
-        splits = np.where(pivot, splits + 1, splits)  # + the arrival pose at the corner
+        pivot = turn > np.radians(PIVOT_TURN_DEG)
+        turn_steps = np.ceil(turn / np.radians(PIVOT_STEP_DEG)).astype(int)
+        splits = np.where(pivot, np.maximum(splits, turn_steps) + 1, splits)  # + the arrival pose
         if orienter.checks_gouges:
             seg = k[feed_seg]
             mid_depth = orienter.gouge_depth(0.5 * (T[seg - 1] + T[seg]), _unit(A[seg - 1] + A[seg]))
@@ -293,6 +303,41 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
         poses = _poses(orienter, path, poses.gather(source_row), np.flatnonzero(on & (source_row < 0)))
     path.info = {**path.info, "orientation_points_added": added_total}
     return path, poses
+
+
+def _sweep_chain_ends(path: Toolpath) -> Toolpath:
+    """At the last CC point of every chain, turn the tool on the spot a quarter turn to the left,
+    back, and a quarter turn to the right before it retracts.
+
+    The bottom of the tool trails its contact point, so a pass that simply stops leaves a
+    crescent ahead of its strip: at the side offset ``y`` the cut ends ``r - sqrt(r^2 - y^2)``
+    before the last point. Turning about the contact point swings the tool over that crescent on
+    both sides (the turns are split into poses by :func:`_smooth` like any turn on the spot).
+    """
+    on = np.all(np.isfinite(path.uv), axis=1)
+    n = len(path)
+    nxt = np.r_[on[1:], False]
+    ends = np.flatnonzero(on & ~nxt)
+    if len(ends) == 0:
+        return path
+    f, nrm = path.feed[ends], path.normals[ends]
+    left = _unit(np.cross(nrm, f))
+    turned = np.stack([left, f, -left], axis=1)  # (ends, 3, 3): the feeds of the added rows
+    counts = np.ones(n, int)
+    counts[ends] += 3
+    src = np.repeat(np.arange(n), counts)
+    first = np.cumsum(counts) - counts
+    extra = np.arange(len(src)) - first[src]  # 0: the original row, 1..3: added after it
+    feed = path.feed[src].copy()
+    kinds = path.kinds[src].copy()
+    added = extra > 0
+    which = np.searchsorted(ends, src[added])
+    feed[added] = turned[which, extra[added] - 1]
+    kinds[added] = MoveKind.FEED
+    cells = path.cells[src].copy() if path.cells is not None else None
+    if cells is not None:
+        cells[added] = -1
+    return Toolpath(path.uv[src], path.points[src], path.normals[src], feed, kinds, cells=cells, info=dict(path.info))
 
 
 def _poses(orienter: Orienter, path: Toolpath, poses: Poses, rows: NDArray[np.int_]) -> Poses:
@@ -330,6 +375,8 @@ def _insert(
     t_feed = np.where(turning[:, None], (j[:, None] - 1) / np.maximum(counts[seg] - 1, 1)[:, None], t)
     uv = (1 - t_uv) * path.uv[prev] + t_uv * path.uv[seg]
     feed = _unit((1 - t_feed) * path.feed[prev] + t_feed * path.feed[seg])
+    if np.any(turning):  # a turn on the spot: uniform steps of angle (also through a reversal)
+        feed[turning] = _turned(path.feed[prev[turning]], path.feed[seg[turning]], path.normals[seg[turning]], t_feed[turning, 0])
     original = j == counts[seg]
     uv[original] = path.uv[seg[original]]
     feed[original] = path.feed[seg[original]]
@@ -344,6 +391,20 @@ def _insert(
     cells = path.cells[seg] if path.cells is not None else None
     source_row = np.where(original, seg, -1)
     return Toolpath(uv, points, normals, feed, kinds, cells=cells, info=dict(path.info)), source_row
+
+
+def _turned(f0: FloatArray, f1: FloatArray, normal: FloatArray, t: FloatArray) -> FloatArray:
+    """Unit directions turned from ``f0`` towards ``f1`` by the fraction ``t`` of the angle between
+    them, about their common normal (about ``normal`` where they are opposite)."""
+    axis = np.cross(f0, f1)
+    s = np.linalg.norm(axis, axis=1)
+    c = np.einsum("ij,ij->i", f0, f1)
+    opposite = s < 1e-9
+    axis = np.where(opposite[:, None], normal, axis / np.where(opposite, 1.0, s)[:, None])
+    phi = t * np.arctan2(s, c)
+    phi = np.where(opposite & (c < 0), t * np.pi, phi)
+    side = np.cross(axis, f0)
+    return _unit(np.cos(phi)[:, None] * f0 + np.sin(phi)[:, None] * side)
 
 
 def _surface_samples(surface: Surface, region: Region | None, spacing: float):
