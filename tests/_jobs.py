@@ -18,7 +18,8 @@ radius = 3.0
 scallop = 0.1
 """
 
-#: A quick end-to-end job: a 30 x 30 mm gentle bump, coarse tolerance, iso grid.
+#: A quick end-to-end job: a 30 x 30 mm gentle bump, coarse tolerance, iso grid, zigzag
+#: (a path that passes its verdict: every sample 0.5 mm inside cut within 1.1 h).
 SMALL_JOB = """\
 [surface]
 kind = "expression"
@@ -40,7 +41,7 @@ lead = 2.0
 generator = "iso-parametric"
 
 [path]
-strategy = "csfc"
+strategy = "zigzag"
 """
 
 #: A 20 x 20 mm gentle bump, coarse tolerance, iso-parametric grid: a run takes about a second.

@@ -13,6 +13,7 @@ from csfc_core.drivers.compare import cell_jobs, grid_key, matrix, run_compare
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.job import load_job_text
 from csfc_core.contracts.registry import default_registry
+from csfc_core.stages.verdict import summary
 
 #: A 20 x 20 mm gentle bump, coarse tolerance, iso-parametric grid: a cell runs in about a second.
 JOB = BUMP_JOB + """\
@@ -52,7 +53,8 @@ def test_every_cell_is_a_verified_run_with_its_own_files(compared):
         report = json.loads((folder / "report.json").read_text())
         assert report["verification"]["status"] == "done"
         assert report["path"]["strategy"] == row["strategy"]
-        assert row["status"] == "ok" and row["verified"]
+        assert row["status"] == summary(report["verdict"]) and row["verified"]
+        assert row["status"].split(":")[0] in ("pass", "fail")
         assert row["max_scallop_mm"] == report["verification"]["max_scallop_mm"]
         assert row["max_gouge_mm"] == report["verification"]["max_gouge_mm"]
         assert 0.0 <= row["uncut_fraction"] <= 1.0 and row["p99_scallop_mm"] <= row["max_scallop_mm"]
@@ -120,7 +122,7 @@ def test_a_failing_cell_is_reported_in_its_row(tmp_path, monkeypatch):
     monkeypatch.setattr(ZigzagStrategy, "plan", refuses)
     rows = run_compare(job_of(), default_registry(), tmp_path, processes=1)
     by = {r["strategy"]: r for r in rows}
-    assert by["csfc"]["status"] == "ok" and by["csfc"]["path_length_mm"] > 0
+    assert by["csfc"]["status"].split(":")[0] in ("pass", "fail") and by["csfc"]["path_length_mm"] > 0
     assert by["spiral"]["status"] == "internal error: RuntimeError: deliberately broken strategy"
     assert "RuntimeError" in (tmp_path / "iso-parametric-spiral" / "error.txt").read_text()
     assert by["zigzag"]["status"] == "error: small.toml: path: cannot plan this region"
@@ -154,9 +156,15 @@ def test_path_options_follow_the_strategy():
 def test_cli_compare(cli, tmp_path):
     job = tmp_path / "small.toml"
     job.write_text(JOB)
-    result = cli("compare", job, "--out", tmp_path / "out", "--strategies", "csfc", "--processes", "1")
-    assert result.code == 0, result
+    result = cli("compare", job, "--out", tmp_path / "out", "--strategies", "zigzag", "--processes", "1")
+    assert result.code == 0, result  # the bump's zigzag passes its verdict
     assert "iso-parametric" in result.out and "compute (s)" in result.out and "1 cell folders" in result.out
-    assert (tmp_path / "out" / "iso-parametric-csfc" / "toolpath.cl").exists()
+    assert (tmp_path / "out" / "iso-parametric-zigzag" / "toolpath.cl").exists()
+    coarse = tmp_path / "coarse.toml"
+    coarse.write_text(JOB.replace('generator = "iso-parametric"', 'generator = "iso-parametric"\nshape = [3, 3]'))
+    failed = cli("compare", coarse, "--out", tmp_path / "coarse", "--strategies", "zigzag", "--processes", "1")
+    assert failed.code == 3, failed
+    assert failed.err.startswith("error: out of tolerance: 1 of 1 cells failed (iso-parametric-zigzag)")
+    assert "fail: max scallop" in (tmp_path / "coarse" / "compare.md").read_text()
     bad = cli("compare", job, "--out", tmp_path / "bad", "--grids", "isoparametric")
     assert bad.code == 2 and bad.err.startswith("error: ") and "isoparametric" in bad.err

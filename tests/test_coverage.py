@@ -9,11 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
-from scipy.spatial import cKDTree
 
-from csfc_core.contracts.interfaces import VerifyRequest
 from csfc_core.contracts.job import load_job_text
 from csfc_core.contracts.registry import default_registry
 from csfc_core.drivers.pipeline import run_job
@@ -50,37 +47,11 @@ strategy = "{strategy}"
 {options}"""
 
 
-def _boundary_points(surface, region) -> np.ndarray:
-    out = []
-    for loop in region.boundary_curves():
-        loop = np.asarray(loop, float)
-        a, b = loop, np.roll(loop, -1, axis=0)
-        t = np.linspace(0.0, 1.0, 80, endpoint=False)[None, :, None]
-        uv = (a[:, None, :] + t * (b - a)[:, None, :]).reshape(-1, 2)
-        out.append(surface.point(uv[:, 0], uv[:, 1]))
-    return np.vstack(out)
-
-
-def verified_inside(text: str) -> dict:
-    """Run the job, machine its CL path virtually and measure the samples >= 0.5 mm inside the region."""
+def verified(text: str) -> dict:
+    """Run the job through every stage, verification and verdict included."""
     registry = default_registry()
     job = load_job_text(text, source="coverage.toml", base_dir=Path("."), registry=registry)
-    state = run_job(job, registry, verify=False, plots=False)
-    verifier = registry.load("verifier", "nbuffer")()
-    report = verifier.verify(
-        VerifyRequest(surface=state.surface, region=state.region, cutter=state.cutter.cutter, toolpath=state.path,
-                      scallop=job.scallop, options={})
-    )
-    result = verifier.last
-    distance, _ = cKDTree(_boundary_points(state.surface, state.region)).query(result.samples.points)
-    inside = distance >= INSIDE_MM
-    s = result.remaining[inside]
-    return {
-        "uncut": int(np.count_nonzero(~np.isfinite(s))),
-        "max_scallop": float(np.max(np.where(np.isfinite(s), s, np.inf))),
-        "h": job.scallop,
-        "gouge": report["max_gouge_mm"],
-    }
+    return run_job(job, registry, plots=False).report
 
 
 CASES = {
@@ -96,7 +67,9 @@ CASES = {
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_every_sample_inside_is_cut_within_tolerance(case):
-    got = verified_inside(_job_text(*CASES[case]))
-    assert got["uncut"] == 0, got
-    assert got["max_scallop"] <= 1.1 * got["h"], got
-    assert got["gouge"] <= 0.01, got
+    report = verified(_job_text(*CASES[case]))
+    judged, h = report["verification"]["judged"], report["verification"]["scallop_tolerance_mm"]
+    assert report["verification"]["edge_margin_mm"] == INSIDE_MM
+    assert judged["uncut_samples"] == 0, judged
+    assert judged["max_scallop_mm"] <= 1.1 * h, judged
+    assert report["verdict"]["status"] == "pass", report["verdict"]

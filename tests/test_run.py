@@ -35,12 +35,20 @@ def test_run_writes_every_stage(small_run):
     assert report["path"]["cutting_length_mm"] > 0
     assert report["kinematics"]["segments_over_tolerance"] == 0
     assert report["verification"]["status"] == "done"
-    # The scallop-driven grid and path keep the verified scallop near the tolerance, without deep gouges.
-    # (Known: tilted flat ends leave small uncut triangles inside the path's 90-degree corners.)
-    verified = report["verification"]
-    assert verified["max_gouge_mm"] < 0.1 * 0.2
-    assert verified["p99_scallop_mm"] <= 0.2 * 1.1
-    assert verified["uncut_fraction"] < 0.02
+    # The scallop-driven grid and path finish every sample 0.5 mm or more inside the region
+    # within the tolerance (+10 % for sampling), with no gouge deeper than the chord tolerance.
+    judged = report["verification"]["judged"]
+    assert judged["uncut_samples"] == 0 and judged["max_scallop_mm"] <= 1.1 * 0.2
+    assert report["verification"]["max_gouge_mm"] <= 0.2 / 20
+    assert report["verdict"]["status"] == "pass" and report["verdict"]["reasons"] == []
+
+
+@pytest.mark.xfail(strict=True, reason="issue 12: CSFC still leaves scallops over 1.1 h where chains end "
+                   "half a cell from the edge and where re-tilted poses narrow the strip")
+def test_csfc_on_the_small_job_passes_its_verdict(tmp_path, cli):
+    (tmp_path / "small.toml").write_text(SMALL_JOB.replace('strategy = "zigzag"', 'strategy = "csfc"'))
+    result = cli("run", tmp_path / "small.toml", "--out", tmp_path / "out")
+    assert result.code == 0, result.err
 
 
 def test_same_job_gives_identical_files(small_run, tmp_path):
@@ -116,9 +124,11 @@ def test_verify_catches_a_lowered_tool(small_run, tmp_path, cli):
     lowered = re.sub(r"GOTO/([-\d.]+), ([-\d.]+), ([-\d.]+), (.*)", lower, text)
     (tmp_path / "low.cl").write_text(lowered)
     result = cli("verify", small_run / "small.toml", tmp_path / "low.cl", "--out", tmp_path / "v")
-    assert result.code == 0, result
-    gouge = json.loads((tmp_path / "v" / "verify.json").read_text())["max_gouge_mm"]
-    assert gouge == pytest.approx(0.2, abs=0.03)
+    assert result.code == 3, result
+    assert result.err.startswith("error: out of tolerance: ") and "deeper than the chord tolerance 0.01 mm" in result.err
+    verified = json.loads((tmp_path / "v" / "verify.json").read_text())
+    assert verified["max_gouge_mm"] == pytest.approx(0.2, abs=0.03)
+    assert verified["verdict"]["status"] == "fail"
 
 
 def test_verify_rejects_a_missing_cl_file(small_run, tmp_path, cli):

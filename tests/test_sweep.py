@@ -55,7 +55,8 @@ def test_points_are_the_cartesian_product_in_file_order(local):
     assert [(r["scallop"], r["strategy"], r["cutter.radius"]) for r in rows][:3] == [
         (0.2, "zigzag", 3.0), (0.2, "zigzag", 4.0), (0.2, "spiral", 3.0)]
     assert [r["folder"] for r in rows] == [f"{i:03d}" for i in range(8)]
-    assert all(r["status"] == "ok" for r in rows)
+    # The job turns verification off: its points ran, unverified.
+    assert all(r["status"] == "unverified: verification skipped (--no-verify or [verify] enabled = false)" for r in rows)
 
 
 def test_each_point_runs_its_own_job(local):

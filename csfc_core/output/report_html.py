@@ -32,7 +32,7 @@ img { max-width: 100%; height: auto; border: 1px solid #ddd; }
 """
 
 #: Report sections of a run, in the order the page shows them.
-RUN_SECTIONS = ("grid", "path", "orientation", "kinematics", "cl_path", "machining_time", "programs", "verification")
+RUN_SECTIONS = ("verdict", "grid", "path", "orientation", "kinematics", "cl_path", "machining_time", "programs", "verification")
 
 
 def esc(value: Any) -> str:
@@ -125,6 +125,10 @@ def summary_rows(report: Mapping[str, Any]) -> list[tuple[str, Any]]:
     """The headline figures of a run report (whatever stages ran)."""
     rows: list[tuple[str, Any]] = []
     g, p, t, v = (report.get(k) or {} for k in ("grid", "path", "machining_time", "verification"))
+    verdict = report.get("verdict")
+    if verdict:
+        reasons = "; ".join(verdict.get("reasons", []))
+        rows.append(("verdict", verdict["status"] + (f": {reasons}" if reasons else "")))
     if g:
         rows += [("grid generator", g.get("generator")), ("grid nodes", g.get("nodes"))]
     if p:
