@@ -367,6 +367,7 @@ def main(argv: list[str] | None = None) -> int:
     except CsfcError as exc:
         if debug and exc.exit_code == 2:
             raise
+        sys.stdout.flush()  # what was printed comes before the error line, also when both are piped
         stderr.print(f"error: {exc}", markup=False)
         return exc.exit_code
     except Exception as exc:  # a bug in csfc: say so, briefly
