@@ -1,0 +1,89 @@
+"""Coverage of the finished surface, by zone of distance from the boundary, for every built-in strategy.
+
+For each job (the built-in examples and the test jobs of ``tests/test_coverage.py``: a plane and a
+cylinder) and each path strategy, runs every stage with verification and prints, per cell:
+
+* the verdict (``pass`` / ``fail: reasons``);
+* per zone (``edge`` < 0.5 mm from a boundary: reported, not judged; ``band`` up to one cutter
+  radius; ``inner``): the uncut fraction and the share over 1.1 h;
+* the judged (band + inner) max scallop over h, and the holes' machined samples;
+* the CL feed length (what the machine travels) and the CC length, and the machining time.
+
+Run: ``python benchmarks/coverage.py [--jobs unimodal,pocket,blade,plane,cylinder]
+[--strategies zigzag,csfc,...]`` (the examples take about a minute each per strategy on 2 cores).
+Prints one JSON object; the goal is 0 uncut and <= 1.1 h in the band and the inner zone everywhere.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from csfc_core.contracts.job import load_job_text
+from csfc_core.contracts.registry import default_registry
+from csfc_core.drivers.pipeline import run_job
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from test_coverage import CASES, _job_text  # noqa: E402  (the tests' own jobs)
+
+STRATEGIES = ["zigzag", "spiral", "hilbert", "adaptive-sfc", "csfc"]
+TEST_JOBS = {"plane": "plane-zigzag", "cylinder": "cylinder-zigzag"}
+
+
+def job_texts(registry, names: list[str]) -> dict[str, str]:
+    texts = {}
+    for name in names:
+        if name in registry.names("example"):
+            texts[name] = registry.load("example", name).text
+        elif name in TEST_JOBS:
+            texts[name] = _job_text(*CASES[TEST_JOBS[name]])
+        else:
+            raise SystemExit(f"unknown job {name!r}: examples {registry.names('example')} or {sorted(TEST_JOBS)}")
+    return texts
+
+
+def cell(registry, name: str, text: str, strategy: str) -> dict:
+    job = load_job_text(text, source=f"{name}.toml", base_dir=Path("."), registry=registry, name=name)
+    job = job.with_overrides(registry, path={"strategy": strategy})
+    clock = time.perf_counter()
+    try:
+        report = run_job(job, registry, plots=False).report
+    except Exception as exc:  # a cell that cannot run is a result too
+        return {"status": f"error: {exc}"}
+    v, h = report["verification"], job.scallop
+    zones = {
+        zone: {"uncut_fraction": z["uncut_fraction"], "over_1.1h_fraction": z["over_tolerance_fraction"],
+               "max_scallop_over_h": z["max_scallop_mm"] / h}
+        for zone, z in v["zones"].items()
+    }
+    return {
+        "verdict": report["verdict"]["status"],
+        "reasons": report["verdict"]["reasons"],
+        "zones": zones,
+        "judged_max_scallop_over_h": v["judged"]["max_scallop_mm"] / h,
+        "holes_machined_samples": v.get("holes", {}).get("machined_samples", 0),
+        "cl_feed_length_mm": report["cl_path"]["cutting_length_mm"],
+        "cc_length_mm": report["path"]["cutting_length_mm"],
+        "machining_time_s": report["machining_time"]["total_s"],
+        "wall_s": round(time.perf_counter() - clock, 2),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--jobs", default="unimodal,pocket,blade,plane,cylinder")
+    parser.add_argument("--strategies", default=",".join(STRATEGIES))
+    args = parser.parse_args()
+    registry = default_registry()
+    texts = job_texts(registry, [n for n in args.jobs.split(",") if n])
+    out = {name: {s: cell(registry, name, text, s) for s in args.strategies.split(",") if s} for name, text in texts.items()}
+    passed = sum(c.get("verdict") == "pass" for cells in out.values() for c in cells.values())
+    total = sum(len(cells) for cells in out.values())
+    print(json.dumps({"cells": out, "passed": passed, "total": total}, indent=2, sort_keys=True))
+
+
+if __name__ == "__main__":
+    main()
