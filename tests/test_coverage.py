@@ -62,6 +62,10 @@ CASES = {
     "plane-zigzag-lead5": ("0*u", 24.0, 0.05, 5.0, "iso-parametric", "zigzag", ""),
     # a curved (cylindrical) surface
     "cylinder-zigzag": ("-sqrt(900 - (30*u - 15)**2)", 30.0, 0.1, 1.0, "iso-parametric", "zigzag", "v"),
+    # CSFC visits cell centres: on a 7 x 7 grid (no Hamiltonian cycle) the open path's ends stopped
+    # half a cell from the edge and left a triangle ahead of the last contact point uncut
+    "plane-csfc": ("0*u", 40.0, 0.1, 1.0, "iso-parametric", "csfc", ""),
+    "plane-csfc-harmonic": ("0*u", 40.0, 0.05, 1.0, "harmonic", "csfc", ""),
 }
 
 

@@ -79,11 +79,18 @@ def test_cover_merge_strategies_visit_every_active_cell_once(n1, n2, seed, holes
     assert mask[cells[:, 0], cells[:, 1]].all()
     assert np.allclose(tp.uv[is_cell], g.cell_centres()[cells[:, 0], cells[:, 1]])
     non_neighbour = 0
+    ends = 0
     for a, b in tp.info["piece_ranges"]:
-        step = np.abs(np.diff(tp.cells[a:b], axis=0)).sum(axis=1)
+        piece = tp.cells[a:b]
+        inner = piece[piece[:, 0] >= 0]
+        # Only a piece's first and last point may be off the cell centres: its ends carried to the cell edges.
+        assert (piece[1:-1, 0] >= 0).all()
+        ends += int(np.count_nonzero(piece[:, 0] < 0))
+        step = np.abs(np.diff(inner, axis=0)).sum(axis=1)
         assert np.all((step == 1) | (step == 2))  # edge neighbours, or a diagonal join of two cover pieces
         non_neighbour += int(np.count_nonzero(step == 2))
     assert non_neighbour <= tp.info["cover_pieces"] - tp.info["pieces"]
+    assert ends == tp.info["end_points_added"]
     pre = "weighted_" if name == "adaptive-sfc" else ""
     assert tp.info[f"{pre}cycle_length"] == pytest.approx(tp.info[f"{pre}circuit_length"] + tp.info[f"{pre}merge_cost"])
     cells_even = g.cell_shape[0] % 2 == 0 and g.cell_shape[1] % 2 == 0
@@ -100,7 +107,28 @@ def test_csfc_length_is_the_3d_length_of_the_cc_path():
     # A Hamiltonian path through 30 x 24 cells has 719 steps of about one cell.
     assert tp.info["cover_pieces"] == 1 and len(tp) == 30 * 24 + 3  # + rapid, plunge; + the closing step
     open_path = plan("csfc", s, g, {"close_cycle": False})
-    assert len(open_path) == 30 * 24 + 2
+    assert len(open_path) == 30 * 24 + 2 + 2  # + its two ends carried to the edges of their cells
+    assert open_path.info["end_points_added"] == 2
+
+
+@pytest.mark.parametrize("name", ["csfc", "adaptive-sfc", "hilbert"])
+def test_open_cell_paths_end_on_the_edge_of_their_end_cells(name):
+    # 7 x 5 cells: no Hamiltonian cycle, so the path is open; its ends are in boundary cells.
+    s = Wave()
+    g = Grid.uniform((0, 1), (0, 1), (8, 6))
+    options = {"refine": False} if name == "hilbert" else {"close_cycle": False}
+    tp = plan(name, s, g, options, strip=FakeStrip(s, direction=(0.3, 1.0, 0.0)))
+    check_structure(tp)
+    a, b = tp.info["piece_ranges"][0]
+    for end, before in ((a, a + 1), (b - 1, b - 2)):
+        cell = tp.cells[before]
+        assert tp.cells[end, 0] == -1 and cell[0] >= 0
+        uv, prev = tp.uv[end], tp.uv[before]
+        # On the boundary of the domain, straight ahead of the end cell's centre, half a cell on.
+        assert min(uv[0], 1 - uv[0], uv[1], 1 - uv[1]) == pytest.approx(0.0, abs=1e-12)
+        step = np.array([1 / 7, 1 / 5])
+        d = (uv - prev) / step
+        assert np.sort(np.abs(d)) == pytest.approx([0.0, 0.5])
 
 
 def test_start_option_begins_at_the_nearest_cell():
@@ -284,3 +312,18 @@ def test_options_as_a_job_passes_them(name):
     s = Wave()
     tp = plan(name, s, Grid.uniform((0, 1), (0, 1), (6, 5)), options)
     assert tp.info["strategy"] == name
+
+
+def test_carried_ends_stop_at_the_region_and_its_holes():
+    from csfc_core.contracts.region import Region
+    from csfc_paths._common import _clip_to_region
+
+    region = Region([[0, 0], [1, 0], [1, 1], [0, 1]], holes=[[[0.4, 0.4], [0.6, 0.4], [0.6, 0.6], [0.4, 0.6]]])
+    p = np.array([0.3, 0.5])
+    assert _clip_to_region(region, p, np.array([0.5, 0.5])) == pytest.approx([0.4, 0.5])  # stops at the hole
+    assert _clip_to_region(region, p, np.array([0.2, 0.5])) == pytest.approx([0.2, 0.5])  # inside: all of it
+    assert _clip_to_region(region, np.array([0.9, 0.5]), np.array([1.2, 0.5])) == pytest.approx([1.0, 0.5])
+    # From outside (a cell that only meets the region): on to the far end of the region's part, not across a hole.
+    assert _clip_to_region(region, np.array([-0.1, 0.2]), np.array([0.1, 0.2])) == pytest.approx([0.1, 0.2])
+    assert _clip_to_region(region, np.array([-0.1, 1.1]), np.array([0.1, 1.1])) is None
+    assert _clip_to_region(region, np.array([0.5, 0.5]), np.array([0.7, 0.5])) is None

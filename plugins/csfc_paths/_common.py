@@ -19,6 +19,11 @@ Conventions of the Toolpath built here:
   previous one.
 * ``cells`` holds the cell index (i, j) of CC points that are cell centres;
   -1 for nodes, densification points and air points.
+* A chain that starts or ends at a cell centre is carried on, along its first
+  or last segment, to the edge of that cell (clipped to the region): the cell
+  is the area its CC point answers for, and the tool cuts nothing ahead of
+  its contact point where the pass stops (:func:`extend_cell_ends`). Node
+  paths (zigzag, spiral) already end on the cell edges.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from csfc_core.contracts.errors import InputError
@@ -170,6 +176,98 @@ def order_pieces(first: FloatArray, last: FloatArray, start_point: FloatArray | 
     return out
 
 
+# ------------------------------------------------------------ chain ends
+def _ray_exit(corners: FloatArray, p: FloatArray, d: FloatArray) -> float | None:
+    """Smallest t > 0 where ``p + t d`` crosses an edge of the quadrilateral ``corners`` (4, 2)."""
+    best = None
+    for k in range(4):
+        a, b = corners[k], corners[(k + 1) % 4]
+        e = b - a
+        den = d[0] * (-e[1]) - d[1] * (-e[0])
+        if abs(den) < 1e-300:
+            continue
+        r = a - p
+        t = (r[0] * (-e[1]) - r[1] * (-e[0])) / den
+        s = (d[0] * r[1] - d[1] * r[0]) / den
+        if t > 1e-12 and -1e-9 <= s <= 1 + 1e-9 and (best is None or t < best):
+            best = float(t)
+    return best
+
+
+def _clip_to_region(region, p: FloatArray, q: FloatArray) -> FloatArray | None:
+    """How far the prolongation ``p -> q`` of a pass may go: to where it leaves the region when
+    ``p`` is inside; when ``p`` is outside (a cell that only meets the region), to the far end of
+    the region's part of the segment, if the way there crosses no hole; None when that is nowhere."""
+    seg = shapely.LineString([p, q])
+    if seg.length <= 0.0:
+        return None
+    if bool(shapely.intersects_xy(region.polygon, p[0], p[1])):
+        crossings = seg.intersection(region.polygon.boundary)
+        along = [seg.project(x) for x in getattr(crossings, "geoms", [crossings]) if not x.is_empty]
+        along = [t for t in along if t > 1e-12 * max(1.0, seg.length)]
+        t = min(along) if along else seg.length
+    else:
+        inside = seg.intersection(region.polygon)
+        if inside.is_empty:
+            return None
+        t = max(seg.project(shapely.Point(c)) for g in getattr(inside, "geoms", [inside]) for c in g.coords)
+        way = shapely.LineString([p, seg.interpolate(t).coords[0]])
+        if any(way.intersects(shapely.Polygon(h)) for h in region.holes):
+            return None
+    return np.asarray(seg.interpolate(t).coords[0], float)
+
+
+def _end_point(request: PathRequest, uv: FloatArray, cell: IntArray, before: FloatArray) -> FloatArray | None:
+    """Where the segment ``before -> uv`` carried on leaves the cell ``cell`` (clipped to the
+    region), or None when it gets nowhere."""
+    d = uv - before
+    if not np.all(np.isfinite(d)) or np.hypot(*d) <= 1e-12:
+        return None
+    i, j = int(cell[0]), int(cell[1])
+    U, V = request.grid.U, request.grid.V
+    corners = np.array([[U[i, j], V[i, j]], [U[i + 1, j], V[i + 1, j]], [U[i + 1, j + 1], V[i + 1, j + 1]], [U[i, j + 1], V[i, j + 1]]])
+    t = _ray_exit(corners, uv, d)
+    if t is None:
+        return None
+    q = uv + t * d
+    if request.region is not None:
+        q = _clip_to_region(request.region, uv, q)
+    return q if q is not None and np.hypot(*(q - uv)) > 1e-9 * max(1.0, t * np.hypot(*d)) else None
+
+
+def extend_cell_ends(request: PathRequest, chains: Sequence[Chain]) -> tuple[list[Chain], int]:
+    """Chains whose first and last CC points are cell centres carried on to the edge of those cells.
+
+    A pass that stops at a cell centre leaves half a cell ahead of it uncut: the tool cuts
+    behind or around its contact point, not ahead of it, and the neighbouring tracks (or none, at
+    the region's boundary) only reach the cell's edge. The end segment is therefore prolonged,
+    straight in (u, v), to where it leaves the end cell, and no further than the region. A closed
+    chain (its last cell is its first) and a single point have no end to carry on. Returns the
+    chains and the number of points added.
+    """
+    out: list[Chain] = []
+    added = 0
+    for c in chains:
+        uv = np.asarray(c.uv, float)
+        if c.cells is None or len(uv) < 2 or np.array_equal(c.cells[0], c.cells[-1]):
+            out.append(c)
+            continue
+        cells = np.asarray(c.cells, np.int64)
+        head = _end_point(request, uv[0], cells[0], uv[1]) if cells[0, 0] >= 0 else None
+        tail = _end_point(request, uv[-1], cells[-1], uv[-2]) if cells[-1, 0] >= 0 else None
+        parts_uv, parts_cells = [uv], [cells]
+        none = np.full((1, 2), -1, np.int64)
+        if head is not None:
+            parts_uv.insert(0, head[None])
+            parts_cells.insert(0, none)
+        if tail is not None:
+            parts_uv.append(tail[None])
+            parts_cells.append(none)
+        added += (head is not None) + (tail is not None)
+        out.append(Chain(uv=np.vstack(parts_uv), cells=np.vstack(parts_cells)))
+    return out, added
+
+
 # ---------------------------------------------------------------- assembling
 def _unit(x: FloatArray) -> tuple[FloatArray, BoolArray]:
     norm = np.linalg.norm(x, axis=-1, keepdims=True)
@@ -272,6 +370,7 @@ def assemble(
     chains = [c for c in chains if len(c.uv)]
     if not chains:
         raise InputError("the path strategy produced no CC point", source=request.source, field="path")
+    chains, end_points = extend_cell_ends(request, chains)
     dense_uv, dense_cells, added = _densify_chains(request, chains)
     sizes = np.array([len(u) for u in dense_uv])
     all_uv = np.vstack(dense_uv)
@@ -292,7 +391,8 @@ def assemble(
         "strategy": strategy,
         "pieces": len(chains),
         "air_links": len(chains) - 1,
-        "cc_points": int(sum(len(c.uv) for c in chains)),
+        "cc_points": int(sum(len(c.uv) for c in chains)) - int(end_points),
+        "end_points_added": int(end_points),
         "densify_points_added": int(added),
         "chord_tolerance_mm": float(request.chord_tolerance),
         "safe_z_mm": z_plane,
