@@ -43,8 +43,8 @@ def test_run_writes_every_stage(small_run):
     assert report["verdict"]["status"] == "pass" and report["verdict"]["reasons"] == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 12: CSFC still leaves scallops over 1.1 h where chains end "
-                   "half a cell from the edge and where re-tilted poses narrow the strip")
+@pytest.mark.xfail(strict=True, reason="issue 12: the grid checks W <= T between nodes, CSFC's tracks run through "
+                   "the cell centres; the centre pair astride the bump's top is 1.016 T (nodes: at most 0.954 T)")
 def test_csfc_on_the_small_job_passes_its_verdict(tmp_path, cli):
     (tmp_path / "small.toml").write_text(SMALL_JOB.replace('strategy = "zigzag"', 'strategy = "csfc"'))
     result = cli("run", tmp_path / "small.toml", "--out", tmp_path / "out")
