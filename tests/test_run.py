@@ -51,6 +51,23 @@ def test_csfc_on_the_small_job_passes_its_verdict(tmp_path, cli):
     assert result.code == 0, result.err
 
 
+def test_csfc_reports_the_centre_pairs_its_grid_did_not_check():
+    # The cause of the xfail above: the grid is feasible between its nodes, not between the cell
+    # centres CSFC runs through; the path report says so.
+    from pathlib import Path
+
+    from csfc_core.contracts.job import load_job_text
+    from csfc_core.contracts.registry import default_registry
+    from csfc_core.drivers.pipeline import run_job
+
+    registry = default_registry()
+    job = load_job_text(SMALL_JOB.replace('strategy = "zigzag"', 'strategy = "csfc"'), source="small.toml",
+                        base_dir=Path("."), registry=registry)
+    report = run_job(job, registry, until="path", plots=False).report
+    assert report["grid"]["violating_pairs"] == 0 and report["grid"]["worst_ratio"] < 1
+    assert report["path"]["cc_violating_pairs"] > 0 and report["path"]["cc_worst_ratio"] > 1
+
+
 def test_same_job_gives_identical_files(small_run, tmp_path):
     from csfc_core.drivers.cli import main
 

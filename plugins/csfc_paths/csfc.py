@@ -164,8 +164,34 @@ class CsfcStrategy(PathStrategy):
         # The cover-and-merge bookkeeping; "turns_model" is the turn count the merge cost saw.
         info.update({("turns_model" if k == "turns" else k): v for k, v in result.info.items()})
         info.update(extra)
+        info.update(centre_spacing(request, uv, active))
         request.progress(3, 3, f"{self.name}: done")
         return assemble(request, chains, strategy=self.name, safe_height=opts["safe_height"], info=info)
+
+
+def centre_spacing(request: PathRequest, uv: np.ndarray, active: np.ndarray) -> dict[str, Any]:
+    """The scallop constraint ``W <= T`` between neighbouring active cell *centres*.
+
+    A grid checks it between its nodes (the tracks of a zigzag); the tracks of a cover-and-merge
+    path run through the cell centres, a grid shifted by half a cell, where T differs: on the
+    30 x 30 mm bump of the tests the centre pair astride the top is 1.016 T while every node pair
+    is at most 0.954 T, and the verified scallop there is 1.18 h. Reported as
+    ``cc_worst_ratio`` and ``cc_violating_pairs`` (pairs without a strip are skipped).
+    """
+    worst, violating = 0.0, 0
+    for a, b, both in ((uv[:-1], uv[1:], active[:-1] & active[1:]), (uv[:, :-1], uv[:, 1:], active[:, :-1] & active[:, 1:])):
+        if not both.any():
+            continue
+        A, B = a[both], b[both]
+        W = np.asarray(request.strip.chord(A, B), float)
+        T = np.asarray(request.strip.spacing_limit(A, B), float)
+        ok = np.isfinite(T) & (T > 0)
+        if not ok.any():
+            continue
+        ratio = W[ok] / T[ok]
+        worst = max(worst, float(ratio.max()))
+        violating += int(np.count_nonzero(ratio > 1 + 1e-12))
+    return {"cc_worst_ratio": worst, "cc_violating_pairs": violating}
 
 
 def _grid_turns(ij: np.ndarray) -> int:
