@@ -43,12 +43,29 @@ def test_run_writes_every_stage(small_run):
     assert report["verdict"]["status"] == "pass" and report["verdict"]["reasons"] == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 12: CSFC still leaves scallops over 1.1 h where chains end "
-                   "half a cell from the edge and where re-tilted poses narrow the strip")
+@pytest.mark.xfail(strict=True, reason="issue 12: the grid checks W <= T between nodes, CSFC's tracks run through "
+                   "the cell centres; the centre pair astride the bump's top is 1.016 T (nodes: at most 0.954 T)")
 def test_csfc_on_the_small_job_passes_its_verdict(tmp_path, cli):
     (tmp_path / "small.toml").write_text(SMALL_JOB.replace('strategy = "zigzag"', 'strategy = "csfc"'))
     result = cli("run", tmp_path / "small.toml", "--out", tmp_path / "out")
     assert result.code == 0, result.err
+
+
+def test_csfc_reports_the_centre_pairs_its_grid_did_not_check():
+    # The cause of the xfail above: the grid is feasible between its nodes, not between the cell
+    # centres CSFC runs through; the path report says so.
+    from pathlib import Path
+
+    from csfc_core.contracts.job import load_job_text
+    from csfc_core.contracts.registry import default_registry
+    from csfc_core.drivers.pipeline import run_job
+
+    registry = default_registry()
+    job = load_job_text(SMALL_JOB.replace('strategy = "zigzag"', 'strategy = "csfc"'), source="small.toml",
+                        base_dir=Path("."), registry=registry)
+    report = run_job(job, registry, until="path", plots=False).report
+    assert report["grid"]["violating_pairs"] == 0 and report["grid"]["worst_ratio"] < 1
+    assert report["path"]["cc_violating_pairs"] > 0 and report["path"]["cc_worst_ratio"] > 1
 
 
 def test_same_job_gives_identical_files(small_run, tmp_path):
