@@ -280,6 +280,24 @@ CORE_SECTIONS: dict[str, Section] = {
             ),
         ),
         Section(
+            "limits",
+            "The largest job csfc starts: estimated before the grid is made (grid nodes, CL poses, "
+            "peak memory); a job over a limit is refused at once with the estimate.",
+            Schema(
+                [
+                    Option("max_nodes", NUMBER, "Largest estimated grid-node count.", 5e6, gt=0),
+                    Option("max_poses", NUMBER, "Largest estimated CL-pose count.", 2e7, gt=0),
+                    Option(
+                        "max_memory_mb",
+                        NUMBER,
+                        "Largest estimated peak memory (default: half of this machine's RAM).",
+                        unit="MB",
+                        gt=0,
+                    ),
+                ]
+            ),
+        ),
+        Section(
             "compare",
             "The matrix `csfc compare` runs: every grid generator with every path strategy.",
             Schema(

@@ -41,6 +41,14 @@ app = typer.Typer(
 
 stdout = Console(highlight=False, soft_wrap=True)
 stderr = Console(stderr=True, highlight=False, soft_wrap=True)
+#: Set by :func:`main` for ``--debug``: tracebacks, and the job's size estimate on stderr.
+DEBUG = False
+
+
+def _notice(message: str) -> None:
+    """A notice (the size estimate) on stderr: under --debug, or above the progress bar on a terminal."""
+    if DEBUG or stderr.is_terminal:
+        stderr.print(message, markup=False)
 
 
 # --------------------------------------------------------------------- helpers
@@ -88,10 +96,11 @@ def progress_bar() -> Iterator[Progress]:
     if not stderr.is_terminal:
         yield lambda done, total, message="": None
         return
-    from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     with RichProgress(
-        TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=stderr, transient=True
+        TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), TimeRemainingColumn(), console=stderr,
+        transient=True,
     ) as bar:
         task = bar.add_task("working", total=1.0)
 
@@ -138,7 +147,10 @@ def run(
     with _job_file(job) as path:
         loaded = _load(path)
         with progress_bar() as progress:
-            result = run_job(loaded, _registry(), until=until.value if until else None, verify=not no_verify, progress=progress)
+            result = run_job(
+                loaded, _registry(), until=until.value if until else None, verify=not no_verify, progress=progress,
+                notify=_notice,
+            )
     written = result.outputs.commit(out)
     _summarise(result, written)
     _enforce(result.report.get("verdict", {}))
@@ -346,24 +358,34 @@ def example(
 
 
 # ------------------------------------------------------------------------ main
+def _interrupted() -> int:
+    """Ctrl-C: nothing is committed before a run ends, so nothing was written (exit 130)."""
+    # A plain write: the interrupt may have left rich's console mid-render.
+    sys.stderr.write("error: interrupted; no file was written\n")
+    sys.stderr.flush()
+    return 130
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``csfc`` command; returns the exit code."""
+    global DEBUG
     args = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in args
+    debug = DEBUG = "--debug" in args
     args = [a for a in args if a != "--debug"]
     try:
         result = app(args=args, prog_name="csfc", standalone_mode=False)
+        if result == 130:  # typer returns Ctrl-C as exit code 130 when not standalone
+            return _interrupted()
         return int(result) if isinstance(result, int) else 0
     except ExitExceptions as exc:
-        return exc.exit_code
+        return _interrupted() if exc.exit_code == 130 else exc.exit_code
     except UsageError as exc:
         if debug:
             raise
         stderr.print(f"error: {exc.format_message()}", markup=False)
         return 2
-    except AbortExceptions:
-        stderr.print("error: aborted", markup=False)
-        return 130
+    except (*AbortExceptions, KeyboardInterrupt):
+        return _interrupted()
     except CsfcError as exc:
         if debug and exc.exit_code == 2:
             raise

@@ -49,7 +49,8 @@ STAGES: tuple[Stage, ...] = (
           "domain; the surface is checked to be regular and finite over it."),
     Stage("strip", "cutter", "cutter.kind", steps.strip_stage,
           "The machining-strip model of the cutter, the surface and the scallop tolerance: strip widths, "
-          "gouge-free lead, best feed direction."),
+          "gouge-free lead, best feed direction; then the job's size estimate (grid nodes, CL poses, "
+          "memory), and a job over `[limits]` is refused.", report=("estimate",)),
     Stage("grid", "grid", "grid.generator", steps.grid_stage,
           "The curvilinear grid of cutter-contact points (iso-parametric, Winslow or the scallop-adapted "
           "harmonic grid).", report=("grid",), writes=("grid.npz", "grid.png")),
@@ -102,6 +103,7 @@ def run_job(
     plots: bool | None = None,
     progress: Progress = no_progress,
     reuse: tuple[Setup, Grid, float] | None = None,
+    notify: Callable[[str], None] | None = None,
 ) -> RunState:
     """Run the stages in table order up to ``until`` (default: all of them).
 
@@ -111,6 +113,8 @@ def run_job(
     """
     last = stage_names().index(stage(until).name) if until is not None else len(STAGES) - 1
     state = RunState(job, registry, progress, job["output"]["plots"] if plots is None else plots, verify)
+    if notify is not None:
+        state.notify = notify
     first = 0
     if reuse is not None:
         setup, state.grid, state.timing["grid_s"] = reuse

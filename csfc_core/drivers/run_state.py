@@ -8,7 +8,7 @@ the caller commits :attr:`RunState.outputs`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 from csfc_core.contracts.geometry import Surface
 from csfc_core.contracts.interfaces import CutterModel, Kinematics, OrientationPolicy, Progress, StripModel, no_progress
@@ -45,6 +45,8 @@ class RunState:
     progress: Progress = no_progress
     plots: bool = True
     verify: bool = True
+    #: One-line notices for the user (the job's size estimate), shown on a terminal or under --debug.
+    notify: Callable[[str], None] = field(default=lambda message: None, repr=False)
     surface: Surface | None = None
     region: Region | None = None
     cutter: CutterModel | None = None

@@ -173,8 +173,18 @@ def region_stage(state: RunState) -> None:
 
 
 def strip_stage(state: RunState) -> None:
-    state.cutter = build_cutter(state.job, state.registry)
-    state.strip = build_strip(state.job, state.surface, state.cutter)
+    """The strip model, then the job's size estimate: a job over ``[limits]`` stops here."""
+    from csfc_core.stages.estimate import check_limits, estimate
+
+    job = state.job
+    state.cutter = build_cutter(job, state.registry)
+    state.strip = build_strip(job, state.surface, state.cutter)
+    shape = tuple(job["grid"]["shape"]) if job["grid"]["shape"] is not None else None
+    size = estimate(state.strip, state.region, chord=job.chord_tolerance, shape=shape)
+    state.report["estimate"] = size.as_report()
+    state.notify(size.describe())
+    check_limits(size, job["limits"], scallop=job.scallop, radius=state.cutter.cutter.radius, shape=shape,
+                 source=job.source)
 
 
 def grid_stage(state: RunState) -> None:

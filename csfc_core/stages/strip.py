@@ -113,12 +113,18 @@ def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
     return np.einsum("...i,...i->...", a, b)
 
 
-def largest_curvature(g: LocalGeometry) -> FloatArray:
-    """The larger principal curvature ``k1 = H + sqrt(H^2 - K)`` (1/mm)."""
+def principal_curvatures(g: LocalGeometry) -> tuple[FloatArray, FloatArray]:
+    """``(k1, k2) = H +- sqrt(H^2 - K)`` (1/mm), ``k1 >= k2``; positive where the surface is concave."""
     det_i = g.E * g.G - g.F * g.F
     H = (g.E * g.N - 2 * g.F * g.M + g.G * g.L) / (2 * det_i)
     K = (g.L * g.N - g.M * g.M) / det_i
-    return H + np.sqrt(np.maximum(H * H - K, 0.0))
+    root = np.sqrt(np.maximum(H * H - K, 0.0))
+    return H + root, H - root
+
+
+def largest_curvature(g: LocalGeometry) -> FloatArray:
+    """The larger principal curvature ``k1 = H + sqrt(H^2 - K)`` (1/mm)."""
+    return principal_curvatures(g)[0]
 
 
 class ScallopStrip:
