@@ -74,3 +74,39 @@ def test_ctrl_c_exits_130_and_writes_nothing(tmp_path):
     assert proc.returncode == 130, stderr
     assert stderr.strip().splitlines()[-1] == "error: interrupted; no file was written"
     assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.parametrize("kind, radius", [("flat", 10.0), ("flat", 40.0), ("ball", 15.0)])
+def test_a_cutter_too_big_for_the_surface_is_input_not_an_internal_error(tmp_path, kind, radius):
+    # Example 1's ridge is concave with radii down to about 9 mm: no inclination avoids gouging.
+    text = BASE_JOB.replace('kind = "flat"', f'kind = "{kind}"').replace("radius = 3.0", f"radius = {radius}")
+    (tmp_path / "job.toml").write_text(text)
+    proc = csfc("run", str(tmp_path / "job.toml"), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2, proc.stderr
+    line = proc.stderr.strip()
+    assert line.startswith(f"error: {tmp_path / 'job.toml'}: cutter.radius: the cutter gouges at ") and "internal" not in line
+    tightest = float(line.rsplit("use a tool radius below ", 1)[1].split()[0])
+    assert 8.0 < tightest < radius
+
+
+def test_a_grid_pair_without_a_strip_names_the_gouge():
+    """Where no gouge-free pose exists the strip width is NaN: the grid asks the strip model why."""
+    import numpy as np
+
+    from csfc_core.contracts.errors import InputError
+    from csfc_grids.control import evaluate_pairs
+
+    class NoStripHere:
+        def chord(self, a, b):
+            return np.linalg.norm(b - a, axis=-1)
+
+        def spacing_limit(self, a, b):
+            return np.where(a[:, 0] > 0.5, np.nan, 1.0)
+
+        def check_gouge_free(self, u, v):
+            raise InputError(f"the cutter gouges at (u, v) = ({u[0]:g}, {v[0]:g})", field="cutter.radius")
+
+    a = np.array([[[0.0, 0.0]], [[0.6, 0.0]]])
+    b = a + [0.1, 0.0]
+    with pytest.raises(InputError, match=r"cutter.radius: the cutter gouges at \(u, v\) = \(0.65, 0\)"):
+        evaluate_pairs(a, b, np.ones((2, 1), bool), NoStripHere())

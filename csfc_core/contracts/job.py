@@ -444,9 +444,23 @@ def validate_job(raw: dict[str, Any], *, source: str, base_dir: Path, registry: 
                 raise InputError(f"section [{section.name}] is required", source=source, field=section.name)
             table = {}
         sections[section.name] = _validate_section(section, table, source, base_dir, registry, present=section.name in raw)
+    _check_formats(sections["post"]["formats"], registry, source)
     output = sections["output"]
     job_name = output["name"] or name
     return Job(source=source, base_dir=base_dir, name=job_name, sections=sections, raw=raw)
+
+
+def _check_formats(formats: list[str], registry: Registry, source: str) -> None:
+    """Every ``[post] formats`` entry names an installed postprocessor (checked before any stage runs)."""
+    known = registry.names("post")
+    for k, name in enumerate(formats):
+        if name not in known:
+            hint = _did_you_mean(name, known)
+            raise InputError(
+                f"no postprocessor named {name!r}{hint} (available: {', '.join(known)})",
+                source=source,
+                field=f"post.formats[{k}]",
+            )
 
 
 def _validate_section(

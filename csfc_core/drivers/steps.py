@@ -180,7 +180,7 @@ def strip_stage(state: RunState) -> None:
     state.cutter = build_cutter(job, state.registry)
     state.strip = build_strip(job, state.surface, state.cutter)
     shape = tuple(job["grid"]["shape"]) if job["grid"]["shape"] is not None else None
-    size = estimate(state.strip, state.region, chord=job.chord_tolerance, shape=shape)
+    size = estimate(state.strip, state.region, chord=job.chord_tolerance, shape=shape)  # checks gouge-free too
     state.report["estimate"] = size.as_report()
     state.notify(size.describe())
     check_limits(size, job["limits"], scallop=job.scallop, radius=state.cutter.cutter.radius, shape=shape,

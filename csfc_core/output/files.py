@@ -98,11 +98,20 @@ class OutputSet:
         return name in self.files
 
     def commit(self, folder: Path) -> list[Path]:
-        """Write every file into ``folder`` (created if needed); return the paths."""
+        """Write every file into ``folder`` (created if needed); return the paths.
+
+        A folder that cannot be made or written is an :class:`InputError` naming it.
+        """
+        from csfc_core.contracts.errors import InputError
+
         folder = Path(folder)
         written = []
-        for name in sorted(self.files):
-            path = folder / name
-            write_atomic(path, self.files[name])
-            written.append(path)
+        try:
+            for name in sorted(self.files):
+                path = folder / name
+                write_atomic(path, self.files[name])
+                written.append(path)
+        except OSError as exc:
+            reason = exc.strerror or type(exc).__name__
+            raise InputError(f"cannot write the results into this folder: {reason}", source=str(folder)) from None
         return written

@@ -90,6 +90,7 @@ def estimate(strip: StripModel, region: Region, *, chord: float, shape: tuple[in
     U, V = np.meshgrid(u0 + du * (np.arange(SAMPLES) + 0.5), v0 + dv * (np.arange(SAMPLES) + 0.5), indexing="ij")
     inside = region.contains(U, V)
     u, v = U[inside], V[inside]
+    strip.check_gouge_free(u, v)  # a cutter too big for the surface: the error that names the radius, now
     d = strip.surface.derivatives(u, v, order=1)
     dA = np.linalg.norm(np.cross(d.Su, d.Sv), axis=-1) * du * dv
     with np.errstate(all="ignore"):

@@ -80,6 +80,11 @@ def evaluate_pairs(uv_a: FloatArray, uv_b: FloatArray, active: NDArray[np.bool_]
         a, b = uv_a[active], uv_b[active]
         W[active] = np.asarray(strip.chord(a, b), float)
         T[active] = np.asarray(strip.spacing_limit(a, b), float)
+        no_strip = ~np.isfinite(T[active])
+        if np.any(no_strip):
+            # No width where no gouge-free pose exists: say where, and which tool fits, not a NaN later.
+            mid = 0.5 * (a[no_strip] + b[no_strip])
+            strip.check_gouge_free(mid[:, 0], mid[:, 1])
     return PairField(W, T, active, uv_a, uv_b)
 
 
