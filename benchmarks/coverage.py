@@ -20,9 +20,10 @@ import argparse
 import json
 import sys
 import time
+import tomllib
 from pathlib import Path
 
-from csfc_core.contracts.job import load_job_text
+from csfc_core.contracts.job import validate_job
 from csfc_core.contracts.registry import default_registry
 from csfc_core.drivers.pipeline import run_job
 
@@ -46,10 +47,11 @@ def job_texts(registry, names: list[str]) -> dict[str, str]:
 
 
 def cell(registry, name: str, text: str, strategy: str) -> dict:
-    job = load_job_text(text, source=f"{name}.toml", base_dir=Path("."), registry=registry, name=name)
-    job = job.with_overrides(registry, path={"strategy": strategy})
+    raw = tomllib.loads(text)
+    raw["path"] = {"strategy": strategy}  # the job's path options belong to its own strategy
     clock = time.perf_counter()
     try:
+        job = validate_job(raw, source=f"{name}.toml", base_dir=Path("."), registry=registry, name=name)
         report = run_job(job, registry, plots=False).report
     except Exception as exc:  # a cell that cannot run is a result too
         return {"status": f"error: {exc}"}
