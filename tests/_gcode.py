@@ -10,7 +10,9 @@ block with an axis word is one move carrying the full modal position.
 
 from __future__ import annotations
 
+import os
 import re
+import shutil
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -170,3 +172,14 @@ def sample_request(kinematics, toolpath=None, **post):
         post={**SAMPLE_POST, **post},
         job_name="sample",
     )
+
+
+def require_rs274() -> None:
+    """Skip without LinuxCNC's ``rs274`` on a developer's machine; fail under CI, which installs it."""
+    import pytest
+
+    if shutil.which("rs274") is None:
+        message = "LinuxCNC's rs274 interpreter is not installed (apt-get install linuxcnc-uspace)"
+        if os.environ.get("CI"):
+            pytest.fail(f"{message}, and CI must run the G-code checks")
+        pytest.skip(message)

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
 
-from _gcode import parse_canon, parse_gcode, sample_request, sample_toolpath
+from _gcode import parse_canon, parse_gcode, require_rs274, sample_request, sample_toolpath
 from csfc_core.contracts.model import MoveKind
 from csfc_machines.plugin import BUILTIN_MACHINES, builtin_kinematics
 from csfc_post.gcode import FanucPost, LinuxcncPost
@@ -22,8 +21,7 @@ CASES = [(name, tcp) for name in sorted(BUILTIN_MACHINES) for tcp in (False, Tru
 
 def run_rs274(tmp_path, program: bytes) -> str:
     """Interpret ``program`` with LinuxCNC's rs274 -g; the canon text (fails on any error)."""
-    if shutil.which("rs274") is None:
-        pytest.skip("LinuxCNC's rs274 interpreter is not installed (apt-get install linuxcnc-uspace)")
+    require_rs274()
     home = tmp_path / "home"
     home.mkdir(exist_ok=True)  # rs274 writes $HOME/.tool.mmap: one HOME per run
     source, canon = tmp_path / "program.ngc", tmp_path / "program.canon"

@@ -10,6 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from _gcode import require_rs274
 from _jobs import SMALL_JOB
 
 
@@ -85,8 +86,8 @@ def test_toolpath_csv_matches_report(small_run):
     assert length == pytest.approx(report["path"]["cutting_length_mm"], rel=1e-5)
 
 
-@pytest.mark.skipif(shutil.which("rs274") is None, reason="LinuxCNC's rs274 is not installed")
 def test_linuxcnc_program_is_accepted_by_rs274(small_run, tmp_path):
+    require_rs274()
     env = dict(os.environ, HOME=str(tmp_path))
     proc = subprocess.run(["rs274", "-g", str(small_run / "out" / "small.ngc"), str(tmp_path / "out.canon")],
                           capture_output=True, text=True, env=env, timeout=120, stdin=subprocess.DEVNULL)
