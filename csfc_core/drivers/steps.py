@@ -174,13 +174,16 @@ def region_stage(state: RunState) -> None:
 
 def strip_stage(state: RunState) -> None:
     """The strip model, then the job's size estimate: a job over ``[limits]`` stops here."""
-    from csfc_core.stages.estimate import check_limits, estimate
+    from csfc_core.stages.estimate import check_limits, estimate, region_samples
 
     job = state.job
     state.cutter = build_cutter(job, state.registry)
     state.strip = build_strip(job, state.surface, state.cutter)
+    # A cutter too big for the surface: the error that names a radius that fits, before any grid.
+    u, v, _, _ = region_samples(state.region)
+    state.strip.check_gouge_free(u, v)
     shape = tuple(job["grid"]["shape"]) if job["grid"]["shape"] is not None else None
-    size = estimate(state.strip, state.region, chord=job.chord_tolerance, shape=shape)  # checks gouge-free too
+    size = estimate(state.strip, state.region, chord=job.chord_tolerance, shape=shape)
     state.report["estimate"] = size.as_report()
     state.notify(size.describe())
     check_limits(size, job["limits"], scallop=job.scallop, radius=state.cutter.cutter.radius, shape=shape,

@@ -83,14 +83,19 @@ class Estimate:
         )
 
 
-def estimate(strip: StripModel, region: Region, *, chord: float, shape: tuple[int, int] | None) -> Estimate:
-    """The estimate for one job (strip model, region, chord tolerance, explicit grid shape)."""
+def region_samples(region: Region) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """``(u, v, du, dv)``: the centres of a ``SAMPLES`` x ``SAMPLES`` grid over the region's bounds
+    that lie in the region, and the grid's steps."""
     u0, v0, u1, v1 = region.bounds
     du, dv = (u1 - u0) / SAMPLES, (v1 - v0) / SAMPLES
     U, V = np.meshgrid(u0 + du * (np.arange(SAMPLES) + 0.5), v0 + dv * (np.arange(SAMPLES) + 0.5), indexing="ij")
     inside = region.contains(U, V)
-    u, v = U[inside], V[inside]
-    strip.check_gouge_free(u, v)  # a cutter too big for the surface: the error that names the radius, now
+    return U[inside], V[inside], du, dv
+
+
+def estimate(strip: StripModel, region: Region, *, chord: float, shape: tuple[int, int] | None) -> Estimate:
+    """The estimate for one job (strip model, region, chord tolerance, explicit grid shape)."""
+    u, v, du, dv = region_samples(region)
     d = strip.surface.derivatives(u, v, order=1)
     dA = np.linalg.norm(np.cross(d.Su, d.Sv), axis=-1) * du * dv
     with np.errstate(all="ignore"):

@@ -54,7 +54,7 @@ from .sampling import SampleGrid, sample_grid
 from .scallop_map import scallop_png
 from .motion import SubPoses, sub_poses
 from .tool_solid import ToolSolid
-from .zones import boundary_depth, zone_masks, zone_report
+from .zones import BoundaryDistance, zone_masks, zone_report
 
 FloatArray = NDArray[np.float64]
 
@@ -177,6 +177,8 @@ class _Job:
     cut: SubPoses
     rapid: SubPoses
     n_chunks: int
+    #: Distance to the region's boundary (built once: samples, hole samples, the peak).
+    distance: BoundaryDistance
     #: Depth (mm) of every sample below the nearest boundary of the region.
     depth: FloatArray
     #: Samples inside the holes, each with its depth inside its hole (None: not checked).
@@ -210,13 +212,17 @@ def _prepare(request: VerifyRequest) -> _Job:
     cut = sub_poses(tips, axes, kinds, CUTTING, step=step, lever=lever)
     rapid = sub_poses(tips, axes, kinds, RAPID, step=max(step, spacing), lever=lever, include_start=False)
     n_chunks = -(-len(samples.points) // opts["chunk"])
-    loops = request.region.boundary_curves()
-    depth = boundary_depth(request.surface, loops, samples.points, step=spacing / 2)
-    hole_samples, hole_depth = _hole_samples(request, spacing, opts)
-    return _Job(opts, h, orientation, solid, samples, cap, window, step, cut, rapid, n_chunks, depth, hole_samples, hole_depth)
+    distance = BoundaryDistance(request.surface, request.region.boundary_curves(), step=spacing / 2)
+    hole_samples, hole_depth = _hole_samples(request, spacing, opts, distance)
+    return _Job(
+        opts, h, orientation, solid, samples, cap, window, step, cut, rapid, n_chunks,
+        distance, distance(samples.points), hole_samples, hole_depth,
+    )
 
 
-def _hole_samples(request: VerifyRequest, spacing: float, opts: dict[str, Any]) -> tuple[SampleGrid | None, FloatArray]:
+def _hole_samples(
+    request: VerifyRequest, spacing: float, opts: dict[str, Any], distance: BoundaryDistance
+) -> tuple[SampleGrid | None, FloatArray]:
     """Samples inside the region's holes (keep-out: the tool must not finish them) and their depth."""
     from csfc_core.contracts.region import Region
 
@@ -225,7 +231,7 @@ def _hole_samples(request: VerifyRequest, spacing: float, opts: dict[str, Any]) 
         return None, np.empty(0)
     grids = [sample_grid(request.surface, Region(hole), spacing, opts["max_samples"]) for hole in holes]
     points = np.concatenate([g.points for g in grids])
-    depth = boundary_depth(request.surface, request.region.boundary_curves(), points, step=spacing / 2)
+    depth = distance(points)
     merged = SampleGrid(
         u=np.empty(0), v=np.empty(0), mask=np.zeros((0, 0), bool), uv=np.concatenate([g.uv for g in grids]),
         points=points, normals=np.concatenate([g.normals for g in grids]), area=np.concatenate([g.area for g in grids]),
@@ -325,7 +331,7 @@ def _locate(request: VerifyRequest, job: _Job, measured: _Measured) -> _Extremes
     peak_depth = np.inf
     if peak_uv is not None:
         at = request.surface.point(np.asarray(peak_uv[:1], float), np.asarray(peak_uv[1:], float))
-        peak_depth = float(boundary_depth(request.surface, request.region.boundary_curves(), at, job.samples.spacing / 2)[0])
+        peak_depth = float(job.distance(at)[0])
     return _Extremes(peak_uv, peak_value, peak_grid, deepest, gouge_uv, gouge_cl, probe.pairs, peak_depth)
 
 

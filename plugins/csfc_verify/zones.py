@@ -30,7 +30,7 @@ A 10 x 10 mm plane: a sample at its centre is 5 mm deep, one 1 mm from an edge 1
 ...         return Derivatives(np.stack([u, v, o], -1), np.stack([l, o, o], -1), np.stack([o, l, o], -1), Z, Z, Z)
 >>> region = Region.whole_domain(Plane.domain)
 >>> pts = np.array([[5.0, 5.0, 0.0], [1.0, 5.0, 0.0]])
->>> np.round(boundary_depth(Plane(), region.boundary_curves(), pts, step=0.05), 2).tolist()
+>>> np.round(BoundaryDistance(Plane(), region.boundary_curves(), step=0.05)(pts), 2).tolist()
 [5.0, 1.0]
 """
 
@@ -68,13 +68,18 @@ def boundary_points(surface: Surface, loops: Sequence[FloatArray], step: float) 
     return np.concatenate(out) if out else np.empty((0, 3))
 
 
-def boundary_depth(surface: Surface, loops: Sequence[FloatArray], points: FloatArray, step: float) -> FloatArray:
-    """Distance (mm) from each point to the nearest boundary point of ``loops``."""
-    if len(points) == 0:
-        return np.empty(0)
-    tree = cKDTree(boundary_points(surface, loops, step))
-    depth, _ = tree.query(points)
-    return depth
+class BoundaryDistance:
+    """Distances (mm) to the boundary ``loops``: the boundary is placed and indexed once."""
+
+    def __init__(self, surface: Surface, loops: Sequence[FloatArray], step: float):
+        self.tree = cKDTree(boundary_points(surface, loops, step))
+
+    def __call__(self, points: FloatArray) -> FloatArray:
+        if len(points) == 0:
+            return np.empty(0)
+        depth, _ = self.tree.query(points)
+        return depth
+
 
 
 def zone_masks(depth: FloatArray, edge_margin: float, radius: float) -> dict[str, NDArray[np.bool_]]:
