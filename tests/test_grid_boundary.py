@@ -126,18 +126,21 @@ def test_block_expand_aligns_to_two_by_two_blocks():
 
 @settings(max_examples=40, deadline=None)
 @given(st.floats(0.2, 0.8), st.floats(0.2, 0.8), st.floats(0.02, 0.15), st.integers(6, 30), st.booleans())
-def test_hole_mask_leaves_no_active_node_in_the_hole(cx, cy, r, n, blocks):
+def test_hole_mask_keeps_every_cell_that_meets_the_region(cx, cy, r, n, blocks):
+    """Cells partly in a hole stay active (the paths keep their CC points off it);
+    cells wholly inside are inactive unless their 2x2 block keeps them."""
     hole = circle(40, (cx, cy), r)
     x, y = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n), indexing="ij")
     P = np.stack([x, y], -1)
     mask = hole_mask(P, [hole], blocks=blocks)
-    node_active = np.zeros((n, n), bool)
-    for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1)):
-        node_active[di : di + n - 1, dj : dj + n - 1] |= mask
-    inside = shapely.intersects_xy(shapely.Polygon(hole), x, y)  # in or on the hole loop
-    assert not np.any(node_active & inside)
+    quads = shapely.polygons(np.stack([P[:-1, :-1], P[1:, :-1], P[1:, 1:], P[:-1, 1:]], axis=-2))
+    inside = shapely.covers(shapely.Polygon(hole), quads)
+    assert np.all(mask[~inside])
     if blocks:
         assert np.array_equal(block_expand(~mask), ~mask)
+        assert np.array_equal(mask, block_expand(~inside))
+    else:
+        assert np.array_equal(mask, ~inside)
     assert hole_mask(P, []) is None
 
 

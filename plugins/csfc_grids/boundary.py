@@ -13,9 +13,14 @@ minimisation, parametrised by arc length ``t``; the corners stay fixed
 
 Holes: cells masked out, not a block-structured grid
 ----------------------------------------------------
-A hole (pocket, island) is handled by masking: every cell that touches the
-hole is inactive (``Grid.mask`` False), and masking is done in aligned 2x2
-cell blocks (cells ``2I, 2I+1`` x ``2J, 2J+1``). Reasons:
+A hole (pocket, island) is handled by masking: a cell wholly inside the
+hole is inactive (``Grid.mask`` False), in aligned 2x2 cell blocks (cells
+``2I, 2I+1`` x ``2J, 2J+1``: a block is inactive when all its cells are
+inside). Cells partly in a hole stay active, so the grid reaches the hole
+everywhere; the path strategies move their CC points off the hole's
+keep-out (the hole grown by half the strip width) and follow every hole
+with a contour pass (:mod:`csfc_paths.boundary_passes`). Reasons for
+masking:
 
 * the :class:`~csfc_core.contracts.model.Grid` of the pipeline is one structured
   index space; a block-structured grid would need several index spaces and
@@ -28,8 +33,9 @@ cell blocks (cells ``2I, 2I+1`` x ``2J, 2J+1``). Reasons:
   al.), so a connected set of active blocks still gives a single Hamiltonian
   path.
 
-The price is an uncut band of at most one 2x2 block around each hole, which
-the verifier reports and a finer grid reduces. The minimisation includes the
+Dropping every cell that touches a hole (the earlier rule) left an uncut
+band of up to one 2x2 block around each hole (4 % of the ``pocket``
+example). The minimisation includes the
 masked cells (the whole grid stays convex), the scallop constraint only the
 node pairs of active cells.
 
@@ -276,23 +282,29 @@ def is_valid(P: FloatArray) -> bool:
 
 
 # --------------------------------------------------------------------- holes
+def meets_region(quads, outer, holes: Sequence[FloatArray]) -> NDArray[np.bool_]:
+    """Cells (shapely quadrilaterals) whose interior meets the region's: the
+    outer loop minus the holes, with positive area."""
+    region = Polygon(outer, list(holes))
+    shapely.prepare(region)
+    return shapely.intersects(region, quads) & ~shapely.touches(region, quads)
+
+
 def hole_mask(P: FloatArray, holes: Sequence[FloatArray], *, blocks: bool = True) -> NDArray[np.bool_] | None:
-    """Active-cell mask: False for cells touching a hole (in aligned 2x2 blocks).
+    """Active-cell mask: False for cells wholly inside a hole (with ``blocks``,
+    for aligned 2x2 blocks wholly inside). Cells partly in a hole stay active.
 
     Returns None when there are no holes.
     """
     if not holes:
         return None
-    quads = np.stack([P[:-1, :-1], P[1:, :-1], P[1:, 1:], P[:-1, 1:]], axis=-2)
-    polys = shapely.polygons(quads)
-    touched = np.zeros((P.shape[0] - 1, P.shape[1] - 1), bool)
+    quads = shapely.polygons(np.stack([P[:-1, :-1], P[1:, :-1], P[1:, 1:], P[:-1, 1:]], axis=-2))
+    inside = np.zeros((P.shape[0] - 1, P.shape[1] - 1), bool)
     for hole in holes:
         hp = Polygon(hole)
         shapely.prepare(hp)
-        touched |= shapely.intersects(hp, polys)
-    if blocks:
-        touched = block_expand(touched)
-    return ~touched
+        inside |= shapely.covers(hp, quads)
+    return block_expand(~inside) if blocks else ~inside
 
 
 def block_expand(flags: NDArray[np.bool_]) -> NDArray[np.bool_]:

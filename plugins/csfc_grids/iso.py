@@ -1,8 +1,10 @@
 """The iso-parametric grid: uniform in (u, v), as coarse as the scallop constraint allows.
 
 Nodes are uniform over the bounding box of the region; cells that do not
-meet the region, and cells touching a hole (in aligned 2x2 blocks), are
-masked out. The node count per direction is the coarsest for which every
+meet the region (outside the outer loop or wholly inside a hole) are masked
+out, in aligned 2x2 blocks by default. Cells partly inside stay active; the
+path strategies keep their CC points off the holes and add contour passes
+along the loops (:mod:`csfc_paths.boundary_passes`). The node count per direction is the coarsest for which every
 constrained pair of neighbouring nodes satisfies ``W <= T``:
 
 * ``direction = "both"`` (space-filling curve): both families; the two counts
@@ -32,7 +34,7 @@ from csfc_core.contracts.interfaces import GridGenerator, GridRequest
 from csfc_core.contracts.model import Grid
 from csfc_core.contracts.schema import Schema
 
-from .boundary import block_expand
+from .boundary import block_expand, meets_region
 from ._common import FAMILY_OF_DIRECTION, along_track_nodes, coarsest, direction_options, line_lengths, region_options, validated, widest_strip
 from .control import grid_pairs
 from .report import grid_report, summary_line
@@ -125,19 +127,13 @@ class IsoParametricGrid(GridGenerator):
 
 
 def cell_mask(uv: np.ndarray, region, hole_blocks: bool = True) -> np.ndarray:
-    """Active cells of a bounding-box grid: cells meeting the region's interior,
-    minus cells touching a hole. With ``hole_blocks`` the decision is made per
-    aligned 2x2 block (active when one of its cells meets the region and none
-    touches a hole), so cover-and-merge circuits stay whole."""
+    """Active cells of a bounding-box grid: cells meeting the region's interior
+    (the outer loop minus the holes, with positive area). A cell partly in a
+    hole or outside the outer loop stays active: the path strategies keep its
+    CC points off the holes and finish the band along every loop with a
+    contour pass (:mod:`csfc_paths.boundary_passes`). With ``hole_blocks`` the
+    decision is made per aligned 2x2 block (active when one of its cells
+    meets the region), so cover-and-merge circuits stay whole."""
     quads = shapely.polygons(np.stack([uv[:-1, :-1], uv[1:, :-1], uv[1:, 1:], uv[:-1, 1:]], axis=-2))
-    outer = shapely.Polygon(region.outer)
-    shapely.prepare(outer)
-    meets = shapely.intersects(outer, quads) & ~shapely.touches(outer, quads)
-    touched = np.zeros(meets.shape, bool)
-    for hole in region.holes:
-        hp = shapely.Polygon(hole)
-        shapely.prepare(hp)
-        touched |= shapely.intersects(hp, quads)
-    if hole_blocks:
-        meets, touched = block_expand(meets), block_expand(touched)
-    return meets & ~touched
+    meets = meets_region(quads, region.outer, region.holes)
+    return block_expand(meets) if hole_blocks else meets
