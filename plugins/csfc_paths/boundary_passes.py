@@ -81,7 +81,7 @@ def _resample(loop: FloatArray, surface, step: float) -> FloatArray:
     return np.vstack(out)
 
 
-def _band(loop: FloatArray, request: PathRequest, inward_sign: float) -> tuple[shapely.Geometry, float]:
+def _band(loop: FloatArray, request: PathRequest) -> tuple[shapely.Geometry, float]:
     """The keep-out band swept by the loop's offset toward the region, and the smallest w/2."""
     surface, strip = request.surface, request.strip
     step0 = _resample(loop, surface, np.inf)
@@ -97,7 +97,13 @@ def _band(loop: FloatArray, request: PathRequest, inward_sign: float) -> tuple[s
     good = np.isfinite(w) & (w > 0)
     w = np.where(good, w, np.nanmax(np.where(good, w, np.nan)) if good.any() else 2 * step)
     half = 0.5 * w
-    normal = inward_sign * _in_surface_normals(surface, mid, tang)  # per edge, unit 3-D length
+    normal = _in_surface_normals(surface, mid, tang)  # per edge, unit 3-D length
+    # n x t is the left or the right normal depending on the surface's orientation: point it into the region.
+    region = request.region
+    eps = 1e-4 * max(region.bounds[2] - region.bounds[0], region.bounds[3] - region.bounds[1])
+    probe = mid + eps * normal / np.linalg.norm(normal, axis=1, keepdims=True)
+    if np.mean(region.contains(probe[:, 0], probe[:, 1])) < 0.5:
+        normal = -normal
     off = normal * half[:, None]
     # Edge k: P[k] -> Q[k], offset by off[k]; vertex k joins edge k - 1 and edge k.
     quads = shapely.polygons(np.stack([P, Q, Q + off, P + off], axis=1))
@@ -108,7 +114,9 @@ def _band(loop: FloatArray, request: PathRequest, inward_sign: float) -> tuple[s
     radius = 0.5 * (np.roll(half, 1) + half)
     fan_dirs = lerp / _metric_length(surface, P, lerp)[..., None] * radius[:, None, None]
     fans = shapely.polygons(np.concatenate([P[:, None, :], P[:, None, :] + fan_dirs], axis=1))
-    band = shapely.union_all(np.r_[quads, fans])
+    # Neighbouring pieces meet edge to edge up to rounding: a buffer of 1e-3 w/2 closes the seams.
+    seam = 1e-3 * float(half.min()) * _uv_per_mm(request)
+    band = shapely.union_all(shapely.buffer(np.r_[quads, fans], seam, join_style="mitre"))
     return band, float(half.min())
 
 
@@ -133,16 +141,28 @@ def allowed_zone(request: PathRequest):
     zone = outer
     slack_out = []
     for k, loop in enumerate([region.outer, *region.holes]):
-        # Outer CCW and holes CW: the left normal points into the region for both; check it.
         if k == 0 and not _trimmed(region):
             continue  # the grid's own boundary: its nodes and cells reach it
-        band, half_min = _band(loop, request, _inward_sign(loop, region))
+        band, half_min = _band(loop, request)
         if k == 0:
             zone = zone.difference(band)
         else:
-            zone = zone.difference(shapely.union(band, Polygon(loop)))
+            grown = shapely.union(band, Polygon(loop))
+            # Gaps between the swept pieces are not allowed zone: keep the outlines only.
+            grown = shapely.union_all([Polygon(g.exterior) for g in getattr(grown, "geoms", [grown]) if g.geom_type == "Polygon"])
+            zone = zone.difference(grown)
         slack_out.append(half_min)
     zone = shapely.make_valid(zone)
+    if slack_out:
+        # Slivers (gaps between the swept pieces of the outer band) are no place for a tool:
+        # drop parts of the zone smaller than a square of side w/2.
+        tiny = (min(slack_out) * _uv_per_mm(request)) ** 2
+        parts = [
+            Polygon(g.exterior, [r for r in g.interiors if Polygon(r).area >= tiny])
+            for g in getattr(zone, "geoms", [zone])
+            if g.geom_type == "Polygon" and g.area >= tiny
+        ]
+        zone = shapely.union_all(parts) if parts else shapely.Polygon()
     if not slack_out:
         return None
     # The keep-out of moves: the holes' part of (outer - zone), shrunk by the
@@ -183,16 +203,6 @@ def _holes_side(zone, region):
     rest = shapely.make_valid(Polygon(region.outer).difference(zone))
     parts = [g for g in getattr(rest, "geoms", [rest]) if g.intersects(holes)]
     return shapely.union_all(parts) if parts else shapely.Polygon()
-
-
-def _inward_sign(loop: FloatArray, region) -> float:
-    P = np.asarray(loop, float)
-    t = np.roll(P, -1, axis=0) - P
-    mid = P + 0.5 * t
-    left = np.column_stack([-t[:, 1], t[:, 0]])
-    eps = 1e-4 * max(region.bounds[2] - region.bounds[0], region.bounds[3] - region.bounds[1])
-    probe = mid + eps * left / np.maximum(np.linalg.norm(left, axis=1, keepdims=True), 1e-300)
-    return 1.0 if np.mean(region.contains(probe[:, 0], probe[:, 1])) >= 0.5 else -1.0
 
 
 def _uv_per_mm(request: PathRequest) -> float:
