@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import shapely
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -187,9 +188,13 @@ def test_region_with_a_hole(generator):
     shape = None if generator is IsoParametricGrid else (24, 22)
     options = {} if generator is IsoParametricGrid else {"adapt_iterations": 3}
     grid = generator().generate(request(options, region=region, shape=shape))
-    nodes = active_nodes(grid)
-    in_hole = Region(hole).contains(grid.U, grid.V)
-    assert not np.any(nodes & in_hole)
+    # Cells partly in the hole stay active (the paths keep their CC points off it);
+    # a 2x2 block wholly inside the hole is masked.
+    P = grid.nodes()
+    quads = shapely.polygons(np.stack([P[:-1, :-1], P[1:, :-1], P[1:, 1:], P[:-1, 1:]], axis=-2))
+    inside = shapely.covers(shapely.Polygon(hole), quads)
+    assert np.all(grid.active[~inside & region.contains(*grid.cell_centres().transpose(2, 0, 1))])
+    assert not np.any(grid.active & ~block_expand(~inside))
     assert grid.mask is not None and np.array_equal(block_expand(~grid.mask), ~grid.mask)
     assert np.all(grid.corner_jacobians()[:, grid.active] > 0)
     assert grid.info["report"]["folded_cells"] == 0
