@@ -154,6 +154,12 @@ class StripModel(Protocol):
     def spacing_limit(self, uv_a: Any, uv_b: Any) -> FloatArray:
         """Largest allowed distance between the tracks through a and b (the paper's ``T(n, m)``)."""
 
+    def footprint_reach(self, u: Any, v: Any) -> FloatArray:
+        """Largest distance from a CC point at (u, v) at which the tool finishes the surface (any feed)."""
+
+    def footprint_trail(self, u: Any, v: Any) -> tuple[FloatArray, FloatArray]:
+        """How far behind the CC point a pass's left and right strip edges are cut."""
+
     def best_direction(self, u: Any, v: Any, samples: int = 72) -> tuple[FloatArray, FloatArray]:
         """Unit feed giving the widest strip, and that width ``w_max``."""
 

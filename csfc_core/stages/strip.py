@@ -58,6 +58,8 @@ from numpy.typing import ArrayLike, NDArray
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.geometry import LocalGeometry, Surface
 
+from .footprint import footprint_reach, footprint_trail
+
 if TYPE_CHECKING:  # pragma: no cover
     from csfc_core.contracts.interfaces import CutterModel
 
@@ -344,6 +346,33 @@ class ScallopStrip:
         feed = np.cross(g.n, chord)  # tangent and perpendicular to the chord
         wl, wr = self._halfwidths_from(g, feed, self._lead_from(g))
         return wl + wr
+
+    # ----------------------------------------------------------- footprint
+    def footprint_reach(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
+        """Largest distance (mm) from a CC point at (u, v) at which the tool
+        finishes the surface, over every feed direction
+        (:func:`csfc_core.stages.footprint.footprint_reach`): the lead is this
+        strip's smallest (``max(lam0, lam_min)``; a re-tilt only shortens a
+        flat end's footprint), the surface rises as its largest concave
+        curvature allows in every direction. NaN where no gouge-free pose exists.
+        """
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        g = self.geometry(u, v)
+        lead = self._lead_from(g, for_strip=False)
+        cutter = self.cutter.cutter
+        corner = float(cutter.corner_radius)
+        reach = footprint_reach(float(cutter.radius) - corner, corner, np.nan_to_num(lead), self.tilt_rad, largest_curvature(g), self.scallop)
+        return np.where(np.isfinite(lead), reach, np.nan)
+
+    def footprint_trail(self, u: ArrayLike, v: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """How far behind the CC point (mm) the pass's left and right strip edges
+        are cut (:func:`csfc_core.stages.footprint.footprint_trail`, on the tangent plane)."""
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        lead = self._lead_from(self.geometry(u, v), for_strip=False)
+        cutter = self.cutter.cutter
+        corner = float(cutter.corner_radius)
+        left, right = footprint_trail(float(cutter.radius) - corner, corner, np.nan_to_num(lead), self.tilt_rad, self.scallop)
+        return left, right
 
     # ----------------------------------------------------------- best feed
     def best_direction(self, u: ArrayLike, v: ArrayLike, samples: int = 72) -> tuple[FloatArray, FloatArray]:

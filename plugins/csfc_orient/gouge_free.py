@@ -119,6 +119,7 @@ class Orienter:
         self.retilted = 0
         self._tree = None
         self.checks_gouges = options.gouge_check
+        self._keep_out = _keep_out_points(surface, region)
         if options.gouge_check:
             self._samples, self._uv, self._box = _surface_samples(surface, region, spacing=min(cutter.cutter.radius / 4.0, 1.0))
             self._tree = cKDTree(self._samples)
@@ -162,6 +163,20 @@ class Orienter:
             out.assign(bad, self._raw_pose(uv[bad], feed[bad], extra_lead=extra[bad]))
             bad = bad[self.gouge_depth(out.tips[bad], out.axes[bad]) > opts.gouge_tolerance_mm]
         return out
+
+    def may_turn_on_the_spot(self, uv: FloatArray, points: FloatArray) -> NDArray[np.bool_]:
+        """True where turning the tool about its contact point cannot finish a keep-out hole.
+
+        A turn on the spot swings the whole footprint round the CC point; the
+        boundary passes that follow a hole run nearer to it than the footprint's
+        reach (:meth:`StripModel.footprint_reach`), feeding along it, and must
+        not turn there. (The pattern itself keeps that far from the holes.)
+        """
+        if self._keep_out is None or len(uv) == 0:
+            return np.ones(len(uv), bool)
+        distance, _ = self._keep_out.query(points)
+        reach = np.asarray(self.strip.footprint_reach(uv[:, 0], uv[:, 1]), float)
+        return ~(distance < KEEP_OUT_FRACTION * np.nan_to_num(reach, nan=np.inf))
 
     def gouge_depth(self, tips: FloatArray, axes: FloatArray) -> FloatArray:
         """Deepest penetration of the tool's lower surface into the design surface at each pose (mm).
@@ -220,6 +235,27 @@ class Orienter:
         return rho, z, np.cos(t), np.sin(t)
 
 
+#: A CC point nearer to a keep-out hole than this fraction of the footprint's reach does not
+#: turn on the spot (the pattern's own points are at the full reach, up to the chord of the offset).
+KEEP_OUT_FRACTION = 0.95
+
+
+def _keep_out_points(surface: Surface, region: Region | None) -> cKDTree | None:
+    """A kd-tree of the keep-out holes' loops, sampled every 0.1 mm or so in space (None: no hole)."""
+    if region is None or getattr(region, "open_holes", False) or not region.holes:
+        return None
+    pts = []
+    for loop in region.holes:
+        P = np.vstack([loop, loop[:1]])
+        S = surface.point(P[:, 0], P[:, 1])
+        for k in range(len(loop)):
+            n = max(1, int(np.ceil(np.linalg.norm(S[k + 1] - S[k]) / 0.1)))
+            t = np.arange(n)[:, None] / n
+            pts.append(P[k] + t * (P[k + 1] - P[k]))
+    uv = np.vstack(pts)
+    return cKDTree(surface.point(uv[:, 0], uv[:, 1]))
+
+
 def orient_path(
     path: Toolpath,
     surface: Surface,
@@ -268,7 +304,7 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
     are oriented again in later passes.
     """
     step = np.radians(orienter.options.max_axis_step_deg)
-    path = _sweep_chain_ends(path)
+    path = _sweep_chain_ends(path, orienter)
     on = np.all(np.isfinite(path.uv), axis=1)
     poses = _poses(orienter, path, Poses.empty(len(path)), np.flatnonzero(on))
     added_total = 0
@@ -286,6 +322,11 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
         turn = np.zeros(len(path) - 1)
         turn[feed_seg] = _angle(path.feed[k[feed_seg] - 1], path.feed[k[feed_seg]])
         pivot = turn > np.radians(PIVOT_TURN_DEG)
+        if pivot.any():
+            rows = k[pivot]
+            free = orienter.may_turn_on_the_spot(path.uv[rows], path.points[rows])
+            free &= orienter.may_turn_on_the_spot(path.uv[rows - 1], path.points[rows - 1])
+            pivot[np.flatnonzero(pivot)[~free]] = False
         turn_steps = np.ceil(turn / np.radians(PIVOT_STEP_DEG)).astype(int)
         splits = np.where(pivot, np.maximum(splits, turn_steps) + 1, splits)  # + the arrival pose
         if orienter.checks_gouges:
@@ -305,9 +346,13 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
     return path, poses
 
 
-def _sweep_chain_ends(path: Toolpath) -> Toolpath:
+def _sweep_chain_ends(path: Toolpath, orienter: Orienter) -> Toolpath:
     """At the last CC point of every chain, turn the tool on the spot a quarter turn to the left,
     back, and a quarter turn to the right before it retracts.
+
+    Not where the chain is closed (it ends where it began, and its start cut
+    that crescent), nor where turning on the spot could finish a keep-out hole
+    (:meth:`Orienter.may_turn_on_the_spot`).
 
     The bottom of the tool trails its contact point, so a pass that simply stops leaves a
     crescent ahead of its strip: at the side offset ``y`` the cut ends ``r - sqrt(r^2 - y^2)``
@@ -318,6 +363,11 @@ def _sweep_chain_ends(path: Toolpath) -> Toolpath:
     n = len(path)
     nxt = np.r_[on[1:], False]
     ends = np.flatnonzero(on & ~nxt)
+    starts = np.flatnonzero(on & ~np.r_[False, on[:-1]])
+    closed = np.linalg.norm(path.points[ends] - path.points[starts], axis=1) < 1e-6
+    ends = ends[~closed]
+    if len(ends):
+        ends = ends[orienter.may_turn_on_the_spot(path.uv[ends], path.points[ends])]
     if len(ends) == 0:
         return path
     f, nrm = path.feed[ends], path.normals[ends]

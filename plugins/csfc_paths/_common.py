@@ -40,6 +40,7 @@ from csfc_core.contracts.interfaces import PathRequest
 from csfc_core.contracts.model import Grid, MoveKind, Toolpath
 from csfc_core.contracts.schema import Schema
 
+from .boundary_passes import finish_boundaries
 from .densify import densify_uv
 from .linking import air_points, safe_z
 
@@ -371,6 +372,8 @@ def assemble(
     if not chains:
         raise InputError("the path strategy produced no CC point", source=request.source, field="path")
     chains, end_points = extend_cell_ends(request, chains)
+    finished, boundary_info = finish_boundaries(request, [(c.uv, c.cells) for c in chains])
+    chains = [Chain(uv=uv, cells=cells) for uv, cells in finished]
     dense_uv, dense_cells, added = _densify_chains(request, chains)
     sizes = np.array([len(u) for u in dense_uv])
     all_uv = np.vstack(dense_uv)
@@ -399,6 +402,7 @@ def assemble(
         "piece_ranges": ranges,
     }
     out_info.update(info or {})
+    out_info.update(boundary_info)
     path = Toolpath(
         uv=uv_out,
         points=P_out,

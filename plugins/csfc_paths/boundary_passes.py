@@ -3,36 +3,43 @@
 A grid's cells do not end where the region does: a cell can lie partly in a
 hole or, on an iso-parametric grid, partly outside a trimmed outer loop. The
 grids therefore keep every cell that meets the region (:mod:`csfc_grids`),
-and the strategies pass their chains through :func:`finish_boundaries`,
-which works with the *allowed zone* of the tool's CC point:
+and :func:`~._common.assemble` passes every strategy's chains through
+:func:`finish_boundaries`, which plans the boundary in three parts:
 
-* every hole, grown by half the local strip width ``w/2`` (measured on the
-  surface, for a feed along the hole loop), and the outer loop of a trimmed
-  region (not an axis-aligned rectangle), shrunk by ``w/2``, bound the zone where a
-  CC point may sit. A pose there finishes at most up to the boundary: the
-  strip's edge, where the scallop reaches h, meets the loop, so no hole is
-  machined;
-* CC points outside the zone are moved to its nearest point, and a move
-  that would still cross a hole's keep-out (deeper than a fraction of
-  ``w/2``) is cut, the chain split there (retract, rapid, plunge);
-* every ring of the zone's boundary (less an untrimmed outer loop, which
-  the grid itself reaches) becomes a *contour pass*: the
-  tool follows each hole (and the trimmed outer loop) at ``w/2``, so the
-  band between the loop and the first grid track, which the grid's CC
-  points alone leave scalloped or uncut, is finished. The passes are
-  appended after the grid's chains, each started at the point nearest to
-  where the tool is.
+* **The zone of the pattern.** A CC point of the strategy's own pattern may
+  turn any way there, and the orientation may pivot the tool about it, so
+  it must lie at least the tool's *footprint reach* ``D`` from every hole
+  (:meth:`~csfc_core.contracts.interfaces.StripModel.footprint_reach`: the
+  farthest the tool finishes from its contact point, over every feed; for
+  a flat end at a small lead that is far more than half a strip). A
+  trimmed outer loop (not an axis-aligned rectangle) is not keep-out; the
+  pattern stays half a strip width ``w/2`` inside it. Pattern points outside
+  the zone are moved to its nearest point, and a move that would still
+  cross a hole's zone (deeper than a tenth of ``w/2``) is cut: the chain is
+  split there (retract, rapid, plunge).
+* **Contour passes round each hole.** The band between a hole and the
+  zone is finished by passes that follow the hole, feeding along it: the
+  first at ``w/2`` (its strip's edge, where the scallop reaches h, meets the
+  hole, so the hole is not finished), the last on the zone's edge ``D``, and
+  as many between as keep neighbouring passes no more than a strip width
+  ``w`` apart. A pass is clipped where it would come nearer another hole
+  than that hole's reach.
+* **A contour pass along a trimmed outer loop**, at ``w/2``.
 
-Offsets are built on the surface: each loop edge is subdivided to a
+Distances are measured on the surface: each loop edge is subdivided to a
 quarter of the narrowest strip, each piece is offset along its in-surface
-normal (``n x t``, converted to (u, v)) by ``w/2`` at its ends, and the
-swept quadrilaterals plus round joins at the vertices are unioned with the
-loop (shapely), which handles sharp corners and offsets that meet each
-other or the outer loop.
+normal (``n x t``, converted to (u, v)) by the distance of that pass at its
+ends, and the swept quadrilaterals plus round joins at the vertices are
+unioned with the loop (shapely), which handles sharp corners and offsets
+that meet each other or the outer loop.
+
+Holes that the job declares open (``[region] open_holes = true``, through
+holes) are neither keep-out nor followed: tracks cross them.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -42,14 +49,34 @@ from shapely.geometry import Polygon
 
 from csfc_core.contracts.interfaces import PathRequest
 
-from ._common import Chain
-
 FloatArray = NDArray[np.float64]
 
 #: Round-join directions per vertex (an offset corner of up to 180 degrees).
 _FAN = 8
-#: A move may enter a keep-out by this fraction of w/2 (chords of the offset curve) before it is cut.
+#: A move may enter a hole's zone by this fraction of w/2 (chords of the offset curve) before it is cut.
 _SLACK = 0.1
+
+
+@dataclass
+class _Loop:
+    """A boundary loop split into short edges, with the distances each pass needs there."""
+
+    P: FloatArray  # (k, 2) edge starts; edge k runs P[k] -> P[k + 1] (cyclic)
+    normal: FloatArray  # (k, 2) (u, v) step of unit 3-D length, into the region
+    half: FloatArray  # (k,) w/2 for a feed along the loop (mm)
+    reach: FloatArray  # (k,) the tool's footprint reach (mm); w/2 for the outer loop
+
+
+@dataclass
+class BoundaryPlan:
+    """The zone of the pattern's CC points, the keep-out of its moves and the contour passes."""
+
+    zone: shapely.Geometry
+    keep_out: shapely.Geometry | None
+    passes: list[FloatArray]  # (k, 2) polylines in (u, v); closed ones repeat their first point
+    passes_per_loop: list[int]
+    reach_mm: float
+    step_mm: float  # spacing of the passes' reference points
 
 
 def _in_surface_normals(surface, uv: FloatArray, d_uv: FloatArray) -> FloatArray:
@@ -81,43 +108,51 @@ def _resample(loop: FloatArray, surface, step: float) -> FloatArray:
     return np.vstack(out)
 
 
-def _band(loop: FloatArray, request: PathRequest) -> tuple[shapely.Geometry, float]:
-    """The keep-out band swept by the loop's offset toward the region, and the smallest w/2."""
+def _filled(values: FloatArray, fallback: float) -> FloatArray:
+    """Non-finite or non-positive values replaced by the largest good one (or ``fallback``)."""
+    good = np.isfinite(values) & (values > 0)
+    return np.where(good, values, values[good].max() if good.any() else fallback)
+
+
+def _sample_loop(loop: FloatArray, request: PathRequest, *, hole: bool) -> _Loop:
+    """The loop's edges, inward normals, strip half-widths and (for a hole) footprint reach."""
     surface, strip = request.surface, request.strip
-    step0 = _resample(loop, surface, np.inf)
-    tang0 = np.roll(step0, -1, axis=0) - step0
-    w0 = np.asarray(strip.width_uv(step0[:, 0], step0[:, 1], tang0[:, 0], tang0[:, 1]), float)
+    coarse = _resample(loop, surface, np.inf)
+    tang0 = np.roll(coarse, -1, axis=0) - coarse
+    w0 = np.asarray(strip.width_uv(coarse[:, 0], coarse[:, 1], tang0[:, 0], tang0[:, 1]), float)
     w0 = w0[np.isfinite(w0) & (w0 > 0)]
     step = 0.25 * float(w0.min()) if w0.size else 1.0
     P = _resample(loop, surface, step)
-    Q = np.roll(P, -1, axis=0)
-    tang = Q - P
-    mid = 0.5 * (P + Q)
-    w = np.asarray(strip.width_uv(mid[:, 0], mid[:, 1], tang[:, 0], tang[:, 1]), float)
-    good = np.isfinite(w) & (w > 0)
-    w = np.where(good, w, np.nanmax(np.where(good, w, np.nan)) if good.any() else 2 * step)
-    half = 0.5 * w
-    normal = _in_surface_normals(surface, mid, tang)  # per edge, unit 3-D length
+    tang = np.roll(P, -1, axis=0) - P
+    mid = P + 0.5 * tang
+    half = 0.5 * _filled(np.asarray(strip.width_uv(mid[:, 0], mid[:, 1], tang[:, 0], tang[:, 1]), float), 2 * step)
+    normal = _in_surface_normals(surface, mid, tang)
     # n x t is the left or the right normal depending on the surface's orientation: point it into the region.
     region = request.region
     eps = 1e-4 * max(region.bounds[2] - region.bounds[0], region.bounds[3] - region.bounds[1])
     probe = mid + eps * normal / np.linalg.norm(normal, axis=1, keepdims=True)
     if np.mean(region.contains(probe[:, 0], probe[:, 1])) < 0.5:
         normal = -normal
-    off = normal * half[:, None]
-    # Edge k: P[k] -> Q[k], offset by off[k]; vertex k joins edge k - 1 and edge k.
+    reach = half
+    if hole:
+        reach = np.maximum(_filled(np.asarray(strip.footprint_reach(mid[:, 0], mid[:, 1]), float), 2 * half.max()), half)
+    return _Loop(P, normal, half, reach)
+
+
+def _band(lp: _Loop, dist: FloatArray, surface, seam: float) -> shapely.Geometry:
+    """The band swept by offsetting the loop into the region by ``dist`` (mm, per edge)."""
+    P, Q = lp.P, np.roll(lp.P, -1, axis=0)
+    off = lp.normal * dist[:, None]
     quads = shapely.polygons(np.stack([P, Q, Q + off, P + off], axis=1))
     # Round joins: directions interpolated between the normals of the two edges
-    # at each vertex, rescaled to w/2 on the surface.
+    # at each vertex, rescaled to the mean distance of the two on the surface.
     angles = np.linspace(0.0, 1.0, _FAN)[None, :, None]
-    lerp = (1 - angles) * np.roll(normal, 1, axis=0)[:, None, :] + angles * normal[:, None, :]
-    radius = 0.5 * (np.roll(half, 1) + half)
+    lerp = (1 - angles) * np.roll(lp.normal, 1, axis=0)[:, None, :] + angles * lp.normal[:, None, :]
+    radius = 0.5 * (np.roll(dist, 1) + dist)
     fan_dirs = lerp / _metric_length(surface, P, lerp)[..., None] * radius[:, None, None]
     fans = shapely.polygons(np.concatenate([P[:, None, :], P[:, None, :] + fan_dirs], axis=1))
-    # Neighbouring pieces meet edge to edge up to rounding: a buffer of 1e-3 w/2 closes the seams.
-    seam = 1e-3 * float(half.min()) * _uv_per_mm(request)
-    band = shapely.union_all(shapely.buffer(np.r_[quads, fans], seam, join_style="mitre"))
-    return band, float(half.min())
+    # Neighbouring pieces meet edge to edge up to rounding: a small buffer closes the seams.
+    return shapely.union_all(shapely.buffer(np.r_[quads, fans], seam, join_style="mitre"))
 
 
 def _metric_length(surface, P: FloatArray, du: FloatArray) -> FloatArray:
@@ -128,84 +163,34 @@ def _metric_length(surface, P: FloatArray, du: FloatArray) -> FloatArray:
     return np.where(L > 0, L, 1.0)
 
 
-def allowed_zone(request: PathRequest):
-    """The zone of allowed CC points (uv polygon), its keep-out zone with the
-    move slack, and the contour rings; None when the region is a plain rectangle."""
-    region = request.region
-    if not region.holes and not _trimmed(region):
-        return None
-    cache = request.__dict__.setdefault("_boundary_passes", {})
-    if "zone" in cache:
-        return cache["zone"]
-    outer = Polygon(region.outer)
-    zone = outer
-    slack_out = []
-    for k, loop in enumerate([region.outer, *region.holes]):
-        if k == 0 and not _trimmed(region):
-            continue  # the grid's own boundary: its nodes and cells reach it
-        band, half_min = _band(loop, request)
-        if k == 0:
-            zone = zone.difference(band)
-        else:
-            grown = shapely.union(band, Polygon(loop))
-            # Gaps between the swept pieces are not allowed zone: keep the outlines only.
-            grown = shapely.union_all([Polygon(g.exterior) for g in getattr(grown, "geoms", [grown]) if g.geom_type == "Polygon"])
-            zone = zone.difference(grown)
-        slack_out.append(half_min)
-    zone = shapely.make_valid(zone)
-    if slack_out:
-        # Slivers (gaps between the swept pieces of the outer band) are no place for a tool:
-        # drop parts of the zone smaller than a square of side w/2.
-        tiny = (min(slack_out) * _uv_per_mm(request)) ** 2
-        parts = [
-            Polygon(g.exterior, [r for r in g.interiors if Polygon(r).area >= tiny])
-            for g in getattr(zone, "geoms", [zone])
-            if g.geom_type == "Polygon" and g.area >= tiny
-        ]
-        zone = shapely.union_all(parts) if parts else shapely.Polygon()
-    if not slack_out:
-        return None
-    # The keep-out of moves: the holes' part of (outer - zone), shrunk by the
-    # slack (in (u, v), with the conservative scale of 1 mm).
-    tol = _SLACK * min(slack_out) * _uv_per_mm(request)
-    keep_out = None
-    if region.holes:
-        keep_out = shapely.make_valid(_holes_side(zone, region).buffer(-tol))
-    # Contour passes: the zone's boundary, less an untrimmed outer loop (the grid covers that).
-    lines = zone.boundary
-    if not _trimmed(region):
-        lines = lines.difference(outer.exterior.buffer(1e-3 * tol))
-    lines = shapely.line_merge(lines) if lines.geom_type == "MultiLineString" else lines
-    rings = []
-    for line in getattr(lines, "geoms", [lines]):
-        if line.geom_type != "LineString" or line.is_empty:
-            continue
-        xy = np.asarray(line.simplify(0.02 * tol).coords)
-        if len(xy) >= 2:
-            rings.append(xy)
-    shapely.prepare(zone)
-    if keep_out is not None:
-        shapely.prepare(keep_out)
-    cache["zone"] = (zone, keep_out, rings)
-    return cache["zone"]
+def _grown_hole(hole: FloatArray, band: shapely.Geometry) -> shapely.Geometry:
+    """The hole with its band, gaps between the swept pieces filled (outlines only)."""
+    grown = shapely.union(band, Polygon(hole))
+    return shapely.union_all([Polygon(g.exterior) for g in getattr(grown, "geoms", [grown]) if g.geom_type == "Polygon"])
 
 
-def _trimmed(region) -> bool:
+def _hole_distances(lp: _Loop) -> list[FloatArray]:
+    """Per-edge offsets of the passes round one hole: w/2 first, the reach last,
+    evenly between, so that neighbouring passes are at most w apart everywhere."""
+    extra = lp.reach - lp.half
+    gaps = int(np.ceil(float(np.max(extra / (2.0 * lp.half))) - 1e-9))
+    if gaps <= 0:
+        return [lp.reach]
+    return [lp.half + extra * (k / gaps) for k in range(gaps + 1)]
+
+
+def trimmed(region) -> bool:
     """Is the outer loop trimmed (not the axis-aligned rectangle of its bounds)?"""
     outer = Polygon(region.outer)
     return not np.isclose(outer.area, outer.envelope.area, rtol=1e-9)
 
 
-def _holes_side(zone, region):
-    """The part of the plane nearer to a hole than to the outer loop's band (keep-outs of the holes only)."""
-    holes = shapely.union_all([Polygon(h) for h in region.holes])
-    # Every component of outer - zone that touches a hole belongs to the holes' keep-out.
-    rest = shapely.make_valid(Polygon(region.outer).difference(zone))
-    parts = [g for g in getattr(rest, "geoms", [rest]) if g.intersects(holes)]
-    return shapely.union_all(parts) if parts else shapely.Polygon()
+def keep_out_holes(region) -> list[FloatArray]:
+    """The holes a tool must not finish (none when the job declares them open)."""
+    return [] if getattr(region, "open_holes", False) else list(region.holes)
 
 
-def _uv_per_mm(request: PathRequest) -> float:
+def uv_per_mm(request: PathRequest) -> float:
     """Smallest (u, v) length of 1 mm on the surface over the region's loops (a conservative scale)."""
     pts = np.vstack([request.region.outer, *request.region.holes])
     d = request.surface.derivatives(pts[:, 0], pts[:, 1], order=1)
@@ -213,58 +198,231 @@ def _uv_per_mm(request: PathRequest) -> float:
     return 1.0 / big
 
 
-def finish_boundaries(request: PathRequest, chains: Sequence[Chain]) -> tuple[list[Chain], dict]:
-    """Chains kept in the allowed zone (moved, split), followed by the contour passes.
+def _without_slivers(zone: shapely.Geometry, tiny: float) -> shapely.Geometry:
+    """Parts of the zone (and gaps in it) smaller than ``tiny`` (uv area) dropped:
+    slivers between swept pieces are no place for a tool."""
+    parts = [
+        Polygon(g.exterior, [r for r in g.interiors if Polygon(r).area >= tiny])
+        for g in getattr(zone, "geoms", [zone])
+        if g.geom_type == "Polygon" and g.area >= tiny
+    ]
+    return shapely.union_all(parts) if parts else Polygon()
 
-    Returns the new chains and ``info`` entries (``contour_passes``,
-    ``cc_points_moved``, ``chain_splits``). A rectangle without holes is
-    returned unchanged.
-    """
-    zoned = allowed_zone(request)
-    if zoned is None:
-        return list(chains), {}
-    zone, keep_out, rings = zoned
-    uv_tol = 1e-9 * max(1.0, float(np.abs(np.asarray(request.region.bounds)).max()))
-    inside_zone = zone.buffer(uv_tol)
-    shapely.prepare(inside_zone)
-    boundary = zone.boundary
-    out: list[Chain] = []
-    moved_total, splits = 0, 0
-    for c in chains:
-        uv = np.asarray(c.uv, float).copy()
-        cells = None if c.cells is None else np.asarray(c.cells).copy()
-        inside = shapely.intersects_xy(inside_zone, uv[:, 0], uv[:, 1])
-        if not inside.all():
-            pts = shapely.points(uv[~inside])
-            near = shapely.line_interpolate_point(boundary, shapely.line_locate_point(boundary, pts))
-            uv[~inside] = shapely.get_coordinates(near)
-            moved_total += int((~inside).sum())
-            if cells is not None:
-                cells[~inside] = -1
-        ok = np.ones(max(len(uv) - 1, 0), bool)
-        if keep_out is not None and len(uv) > 1:
-            segs = shapely.linestrings(np.stack([uv[:-1], uv[1:]], axis=1))
-            ok = ~shapely.intersects(keep_out, segs)
-        # Drop repeated points (several CC points moved to one spot), then split at cut moves.
-        start = 0
-        for k in np.r_[np.flatnonzero(~ok), len(uv) - 1]:
-            piece = slice(start, k + 1)
-            u_p = uv[piece]
-            keep = np.r_[True, np.linalg.norm(np.diff(u_p, axis=0), axis=1) > uv_tol]
-            if keep.any():
-                out.append(Chain(uv=u_p[keep], cells=None if cells is None else cells[piece][keep]))
-            start = k + 1
-        splits += int((~ok).sum())
-    here = out[-1].uv[-1] if out else None
-    for ring in rings:
-        if np.allclose(ring[0], ring[-1]):  # a closed loop: start nearest to the tool
+
+def _lines(geom: shapely.Geometry, tol: float) -> list[FloatArray]:
+    """The polylines of a (multi)line geometry, merged and simplified to ``tol``."""
+    if geom.is_empty:
+        return []
+    if geom.geom_type == "MultiLineString":
+        geom = shapely.line_merge(geom)
+    out = []
+    for line in getattr(geom, "geoms", [geom]):
+        if line.geom_type == "LineString" and not line.is_empty:
+            xy = np.asarray(line.simplify(tol).coords)
+            if len(xy) >= 2:
+                out.append(xy)
+    return out
+
+
+def _outer_side(request: PathRequest, scale: float) -> tuple[shapely.Geometry, shapely.Geometry | None, float]:
+    """Where the pattern may go with respect to the outer loop, the outer pass's
+    line (None when the loop is not trimmed) and the smallest w/2 along it."""
+    region = request.region
+    outer = Polygon(region.outer)
+    if not trimmed(region):
+        return outer, None, np.inf
+    lp = _sample_loop(region.outer, request, hole=False)
+    inner = shapely.make_valid(outer.difference(_band(lp, lp.half, request.surface, 1e-3 * lp.half.min() * scale)))
+    return inner, inner.boundary, float(lp.half.min())
+
+
+def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
+    """Zone, keep-out and contour passes of the region; None for a plain
+    rectangle, or when every hole is open and the outer loop is not trimmed."""
+    region, surface = request.region, request.surface
+    holes = keep_out_holes(region)
+    if not holes and not trimmed(region):
+        return None
+    scale = uv_per_mm(request)
+    inner, outer_line, half_min = _outer_side(request, scale)
+    loops = [_sample_loop(h, request, hole=True) for h in holes]
+    grown: list[list[shapely.Geometry]] = []
+    for hole, lp in zip(holes, loops):
+        seam = 1e-3 * float(lp.half.min()) * scale
+        grown.append([_grown_hole(hole, _band(lp, d, surface, seam)) for d in _hole_distances(lp)])
+        half_min = min(half_min, float(lp.half.min()))
+    tol = _SLACK * half_min * scale
+    keep = shapely.union_all([g[-1] for g in grown]) if grown else Polygon()
+    zone = _without_slivers(shapely.make_valid(inner.difference(keep)), (half_min * scale) ** 2)
+    passes, per_loop = [], []
+    if outer_line is not None:
+        passes += _lines(outer_line.difference(keep.buffer(-tol)) if holes else outer_line, 0.02 * tol)
+        per_loop.append(len(passes))
+    for k, rings in enumerate(grown):
+        others = shapely.union_all([g[-1] for m, g in enumerate(grown) if m != k]).buffer(-tol) if len(grown) > 1 else Polygon()
+        allowed = shapely.make_valid(inner.difference(others))
+        found = [p for ring in reversed(rings) for p in _lines(shapely.intersection(ring.exterior, allowed), 0.02 * tol)]
+        passes += found
+        per_loop.append(len(found))
+    keep_out = None
+    if holes:
+        keep_out = shapely.make_valid(keep.buffer(-tol))
+        shapely.prepare(keep_out)
+    shapely.prepare(zone)
+    reach = max((float(lp.reach.max()) for lp in loops), default=0.0)
+    return BoundaryPlan(zone, keep_out, passes, per_loop, reach, 0.25 * half_min)
+
+
+def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float):
+    """One chain moved into the zone and split where a move crosses a hole's
+    keep-out: the pieces (uv, cells), the points moved and the cuts made."""
+    uv = np.asarray(chain_uv, float).copy()
+    cells = None if cells is None else np.asarray(cells).copy()
+    inside = shapely.intersects_xy(plan.zone.buffer(uv_tol), uv[:, 0], uv[:, 1])
+    if not inside.all():
+        boundary = plan.zone.boundary
+        near = shapely.line_interpolate_point(boundary, shapely.line_locate_point(boundary, shapely.points(uv[~inside])))
+        uv[~inside] = shapely.get_coordinates(near)
+        if cells is not None:
+            cells[~inside] = -1
+    ok = np.ones(max(len(uv) - 1, 0), bool)
+    if plan.keep_out is not None and len(uv) > 1:
+        ok = ~shapely.intersects(plan.keep_out, shapely.linestrings(np.stack([uv[:-1], uv[1:]], axis=1)))
+    pieces, start = [], 0
+    for k in np.r_[np.flatnonzero(~ok), len(uv) - 1]:
+        part = slice(start, k + 1)
+        # Several CC points moved to one spot: keep one.
+        keep = np.r_[True, np.linalg.norm(np.diff(uv[part], axis=0), axis=1) > uv_tol]
+        if keep.any():
+            pieces.append((uv[part][keep], None if cells is None else cells[part][keep]))
+        start = k + 1
+    return pieces, int((~inside).sum()), int((~ok).sum())
+
+
+def _ordered_passes(passes: Sequence[FloatArray], here: FloatArray | None) -> list[FloatArray]:
+    """The passes in nearest-neighbour order from ``here``; a closed one starts
+    at its point nearest to the tool, an open one at its nearer end."""
+    left, out = list(passes), []
+    while left:
+        if here is None:
+            k = 0
+        else:
+            k = int(np.argmin([np.linalg.norm(p - here, axis=1).min() for p in left]))
+        ring = left.pop(k)
+        if len(ring) > 2 and np.allclose(ring[0], ring[-1]):
             loop = ring[:-1]
             if here is not None:
                 loop = np.roll(loop, -int(np.argmin(np.linalg.norm(loop - here, axis=1))), axis=0)
             ring = np.vstack([loop, loop[:1]])
         elif here is not None and np.linalg.norm(ring[-1] - here) < np.linalg.norm(ring[0] - here):
             ring = ring[::-1]
-        out.append(Chain(uv=ring, cells=np.full((len(ring), 2), -1, dtype=np.int64)))
+        out.append(ring)
         here = ring[-1]
-    info = {"contour_passes": len(rings), "cc_points_moved": moved_total, "chain_splits": splits}
+    return out
+
+
+def _resampled_polyline(request: PathRequest, uv: FloatArray, step: float) -> FloatArray:
+    """The polyline with every edge split to at most ``step`` mm on the surface (ends kept)."""
+    S = request.surface.point(uv[:, 0], uv[:, 1])
+    out = [uv[:1]]
+    for k in range(len(uv) - 1):
+        n = max(1, int(np.ceil(np.linalg.norm(S[k + 1] - S[k]) / step)))
+        t = np.arange(1, n + 1)[:, None] / n
+        out.append(uv[k] + t * (uv[k + 1] - uv[k]))
+    return np.vstack(out)
+
+
+def _trail_towards_boundary(request: PathRequest, uv: FloatArray) -> FloatArray:
+    """Per point of a pass: how far behind the CC point the strip edge on the
+    side of the nearest boundary loop is cut (:meth:`StripModel.footprint_trail`)."""
+    left, right = (np.asarray(x, float) for x in request.strip.footprint_trail(uv[:, 0], uv[:, 1]))
+    if np.allclose(left, right):
+        return np.nan_to_num(left)
+    t = np.gradient(uv, axis=0)
+    boundary = request.region.polygon.boundary
+    near = shapely.get_coordinates(shapely.shortest_line(shapely.points(uv), boundary))[1::2]
+    d = near - uv
+    on_left = t[:, 0] * d[:, 1] - t[:, 1] * d[:, 0] > 0
+    return np.nan_to_num(np.where(on_left, left, right))
+
+
+def leading_cc_points(request: PathRequest, uv: FloatArray, closed: bool) -> FloatArray:
+    """CC points that lead a pass's reference curve ``uv`` so that the strip
+    edge, cut ``a`` behind the contact point (a flat end's disc trails it),
+    runs on the reference curve itself.
+
+    The tool's feed is the direction of its CC path, so the CC point ``C_i``
+    sits ``a_i`` ahead of the reference point ``R_i`` along the line to the next
+    CC point: ``C_i = R_i + a_i unit(C_{i+1} - R_i)`` (in the tangent plane).
+    Solved backwards from the end (the stable direction of this pursuit
+    problem); a closed pass is swept round three times so its start and end
+    agree. Without the lead, a flat end's strip edge on a pass round a convex
+    hole runs ``sqrt(rho^2 + a^2) - rho`` off the hole (rho: the pass's radius),
+    leaving a band uncut beside it, and misses sharp corners by more.
+    """
+    a = _trail_towards_boundary(request, uv)
+    if not np.any(a > 0):
+        return uv
+    surface = request.surface
+    R = surface.point(uv[:, 0], uv[:, 1])
+    N = surface.normal(uv[:, 0], uv[:, 1])
+    n = len(uv)
+    tangent = R[-1] - R[-2] if not closed else R[1] - R[0]
+    C = R.copy()
+    nxt = R[-1] + a[-1] * tangent / max(np.linalg.norm(tangent), 1e-300)
+    for _ in range(3 if closed else 1):
+        for i in range(n - 1, -1, -1):
+            d = nxt - R[i]
+            d -= np.dot(d, N[i]) * N[i]
+            length = np.linalg.norm(d)
+            C[i] = R[i] + (a[i] * d / length if length > 1e-12 else 0.0)
+            nxt = C[i]
+        if closed:
+            nxt = C[0]
+    return uv + _uv_steps(surface, uv, C - R)
+
+
+def _uv_steps(surface, uv: FloatArray, step: FloatArray) -> FloatArray:
+    """(u, v) steps whose images are the tangent 3-D steps ``step`` (least squares)."""
+    d = surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+    E = np.einsum("ij,ij->i", d.Su, d.Su)
+    F = np.einsum("ij,ij->i", d.Su, d.Sv)
+    G = np.einsum("ij,ij->i", d.Sv, d.Sv)
+    a, b = np.einsum("ij,ij->i", d.Su, step), np.einsum("ij,ij->i", d.Sv, step)
+    det = E * G - F * F
+    return np.column_stack([(G * a - F * b) / det, (E * b - F * a) / det])
+
+
+def finish_boundaries(request: PathRequest, chains: Sequence[tuple]) -> tuple[list[tuple], dict]:
+    """Chains kept in the zone (moved, split), followed by the contour passes.
+
+    ``chains`` are ``(uv, cells)`` pairs (``cells`` may be None). Returns the new pairs and ``info`` entries (``contour_passes``,
+    ``cc_points_moved``, ``chain_splits``, ``footprint_reach_mm``,
+    ``contour_length_mm``). A rectangle without holes is returned unchanged.
+    """
+    plan = boundary_plan(request)
+    if plan is None:
+        return list(chains), {}
+    uv_tol = 1e-9 * max(1.0, float(np.abs(np.asarray(request.region.bounds)).max()))
+    out, moved, splits = [], 0, 0
+    for uv, cells in chains:
+        pieces, m, s = _kept_in_zone(uv, cells, plan, uv_tol)
+        out += pieces
+        moved, splits = moved + m, splits + s
+    passes = _ordered_passes(plan.passes, out[-1][0][-1] if out else None)
+    length = 0.0
+    for ring in passes:
+        closed = len(ring) > 2 and np.allclose(ring[0], ring[-1])
+        ring = leading_cc_points(request, _resampled_polyline(request, ring, plan.step_mm), closed)
+        S = request.surface.point(ring[:, 0], ring[:, 1])
+        length += float(np.linalg.norm(np.diff(S, axis=0), axis=1).sum())
+        out.append((ring, np.full((len(ring), 2), -1, dtype=np.int64)))
+    info = {
+        "contour_passes": len(passes),
+        "contour_passes_per_loop": plan.passes_per_loop,
+        "contour_length_mm": length,
+        "footprint_reach_mm": plan.reach_mm,
+        "cc_points_moved": moved,
+        "chain_splits": splits,
+    }
     return out, info

@@ -45,7 +45,6 @@ from csfc_core.contracts.model import Grid, Toolpath
 from csfc_core.contracts.schema import BOOLEAN, INTEGER, Option, Schema
 
 from ._common import Chain, assemble, cell_steps_on_surface, read_options, require_active, runs
-from .boundary_passes import finish_boundaries
 from .linking import SAFE_HEIGHT
 
 #: Corner k of a square at offset CORNER[k] (counter-clockwise from (0, 0)).
@@ -316,7 +315,5 @@ class HilbertStrategy(PathStrategy):
         base = np.column_stack([np.floor(xc), np.floor(yc)]).astype(np.int64)
         ok = items_adjacent(active, x, y, h)
         chains = [Chain(uv=uv[a:b], cells=base[a:b]) for a, b in runs(ok)]
-        chains, boundary_info = finish_boundaries(request, chains)
-        info = {**info, **boundary_info}
         request.progress(2, 2, "hilbert: done")
         return assemble(request, chains, strategy=self.name, safe_height=opts["safe_height"], info=info)

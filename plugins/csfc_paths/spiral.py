@@ -26,7 +26,6 @@ from csfc_core.contracts.model import Toolpath
 from csfc_core.contracts.schema import BOOLEAN, Option, Schema
 
 from ._common import Chain, active_nodes, assemble, node_steps_on_surface, read_options, require_active, runs
-from .boundary_passes import finish_boundaries
 from .linking import SAFE_HEIGHT
 
 
@@ -76,6 +75,5 @@ class SpiralStrategy(PathStrategy):
         ok = node_steps_on_surface(active, seq[:-1], seq[1:])
         nodes_uv = grid.nodes()
         chains = [Chain(uv=nodes_uv[seq[a:b, 0], seq[a:b, 1]]) for a, b in runs(ok)]
-        chains, boundary_info = finish_boundaries(request, chains)
-        info = {"inward": opts["inward"], "rings": int((min(grid.node_shape) + 1) // 2), **boundary_info}
+        info = {"inward": opts["inward"], "rings": int((min(grid.node_shape) + 1) // 2)}
         return assemble(request, chains, strategy=self.name, safe_height=opts["safe_height"], info=info)

@@ -30,7 +30,6 @@ from csfc_core.contracts.model import Toolpath
 from csfc_core.contracts.schema import STRING, Option, Schema
 
 from ._common import Chain, assemble, node_steps_on_surface, read_options, require_active
-from .boundary_passes import finish_boundaries
 from .linking import SAFE_HEIGHT
 
 
@@ -156,6 +155,5 @@ class ZigzagStrategy(PathStrategy):
         for c in zigzag_chains(cells, pts):
             ij = c if along_v else c[:, ::-1]
             chains.append(Chain(uv=nodes_uv[ij[:, 0], ij[:, 1]]))
-        chains, boundary_info = finish_boundaries(request, chains)
-        info = {"direction": opts["direction"], "tracks": int(cells.shape[0] + 1), **boundary_info}
+        info = {"direction": opts["direction"], "tracks": int(cells.shape[0] + 1)}
         return assemble(request, chains, strategy=self.name, safe_height=opts["safe_height"], info=info)

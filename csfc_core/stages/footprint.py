@@ -1,0 +1,152 @@
+"""How far from its contact point a tool finishes the surface: the footprint reach.
+
+A pose finishes (comes within the scallop tolerance ``h`` of) every surface
+point under the part of the tool that is less than ``h`` above the surface.
+For a ball end that is a small disc about the CC point; for a flat end at a
+small lead it is a long tongue behind the contact point (the bottom disc
+rises only at the rate ``sin(lead)``), and wherever the orientation pivots
+the tool about the contact point the tongue sweeps a whole disc. The *reach*
+is the radius of the smallest disc about the CC point, on the tangent plane,
+that holds the footprint of every feed direction: a CC point farther than
+that from a keep-out loop cannot finish anything inside it, whatever the path
+does there.
+
+The tool is the torus family of every built-in cutter (a disc of radius
+``ring`` thickened by a ball of radius ``corner``: flat ``(r, 0)``, ball
+``(0, r)``, bull ``(R - rc, rc)``), posed by the cutter model on a local
+surface that rises towards the tool as fast as its largest concave curvature
+allows in every direction (``z = k+ d^2 / 2``), the worst case over the feed
+directions. The lower half of the tool is sampled (1 degree around the axis)
+and the sample spacing is added to the result, so the reach is an upper
+bound.
+
+Examples
+--------
+A flat end r = 3 mm at a 1 degree lead on a plane with h = 0.05 mm: the disc
+is within h of the plane up to a = h / sin(lead) = 2.86 mm behind the contact
+point, where the disc is sqrt(2 r a - a^2) = 3.0 mm wide, so the reach is
+sqrt(2 r a) = 4.15 mm (plus the sampling margin):
+
+>>> import numpy as np
+>>> round(float(footprint_reach(3.0, 0.0, np.radians(1.0), 0.0, 0.0, 0.05)), 1)
+4.2
+
+A ball end r = 3 mm on a plane: sqrt(2 r h - h^2) = 0.55 mm, plus the margin:
+
+>>> round(float(footprint_reach(0.0, 3.0, 0.0, 0.0, 0.0, 0.05)), 2)
+0.61
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+_PHI = np.radians(np.arange(360.0))  # around the tool axis
+_RADIAL = 48  # samples across the disc and down the corner
+_CHUNK = 256  # poses per batch (360 x 96 tool points each)
+
+
+def _tool_points(ring: float, corner: float) -> tuple[FloatArray, FloatArray]:
+    """Lower half of a torus-family tool in its own frame: radial distance from
+    the axis and height above the tip, for every (angle, profile) sample."""
+    rho = np.linspace(0.0, ring, _RADIAL) if ring > 0 else np.zeros(1)
+    psi = np.linspace(0.5 * np.pi, 0.0, _RADIAL) if corner > 0 else np.zeros(0)
+    radial = np.r_[rho, ring + corner * np.cos(psi)]
+    height = np.r_[np.zeros_like(rho), corner * (1.0 - np.sin(psi))]
+    return radial, height
+
+
+def _spacing(ring: float, corner: float) -> float:
+    """Largest distance between neighbouring tool samples (the result's margin)."""
+    outer = ring + corner
+    around = outer * (_PHI[1] - _PHI[0])
+    across = max(ring / max(_RADIAL - 1, 1), corner * 0.5 * np.pi / max(_RADIAL - 1, 1))
+    return float(np.hypot(around, across))
+
+
+def footprint_reach(ring: float, corner: float, lead: ArrayLike, tilt: ArrayLike, kappa: ArrayLike, scallop: float) -> FloatArray:
+    """Upper bound of the distance from the CC point at which the tool finishes the surface.
+
+    Parameters
+    ----------
+    ring, corner : float
+        The tool: a disc of radius ``ring`` thickened by a ball of radius
+        ``corner`` (mm).
+    lead, tilt : array_like
+        Inclination and tilt of the tool (rad), as the cutter models use them.
+    kappa : array_like
+        Largest concave normal curvature at the CC point (1/mm; negative
+        values count as 0).
+    scallop : float
+        The tolerance ``h`` (mm).
+
+    Returns
+    -------
+    ndarray
+        The reach (mm), at most the tool's diameter plus the sampling margin.
+    """
+    lead, tilt, kappa = np.broadcast_arrays(*(np.asarray(a, float) for a in (lead, tilt, kappa)))
+    shape = lead.shape
+    lead, tilt, kappa = lead.ravel(), tilt.ravel(), np.maximum(kappa.ravel(), 0.0)
+    radial, height = _tool_points(ring, corner)
+    out = np.empty(lead.size)
+    for s in range(0, lead.size, _CHUNK):
+        out[s : s + _CHUNK] = _reach_chunk(ring, corner, radial, height, lead[s : s + _CHUNK], tilt[s : s + _CHUNK], kappa[s : s + _CHUNK], scallop)
+    return (out + _spacing(ring, corner)).reshape(shape)
+
+
+def _posed_points(ring, corner, radial, height, lead, tilt) -> list[FloatArray]:
+    """x, y, z (each (poses, 360, samples)) of the tool's lower half posed at the origin."""
+    cl, sl, cw, sw = (x[:, None, None] for x in (np.cos(lead), np.sin(lead), np.cos(tilt), np.sin(tilt)))
+    # Local frame: feed x, left y, normal z. e1 points from the axis to the
+    # tool's lowest circle point (the contact side), e2 = a x e1.
+    e1 = np.stack(np.broadcast_arrays(cl * cw, cl * sw, -sl), axis=-1)
+    axis = np.stack(np.broadcast_arrays(sl * cw, sl * sw, cl), axis=-1)
+    e2 = np.cross(axis, e1)
+    # The contact point is at the origin: tip = rc n - ring e1 - rc a (see the cutter models).
+    n = np.array([0.0, 0.0, 1.0])
+    tip = corner * n - ring * e1 - corner * axis
+    c, s = np.cos(_PHI)[None, :, None], np.sin(_PHI)[None, :, None]
+    r, z = radial[None, None, :], height[None, None, :]
+    return [tip[..., k] + r * (c * e1[..., k] + s * e2[..., k]) + z * axis[..., k] for k in range(3)]
+
+
+def _reach_chunk(ring, corner, radial, height, lead, tilt, kappa, h) -> FloatArray:
+    """:func:`footprint_reach` for one batch of poses (no margin)."""
+    pts = _posed_points(ring, corner, radial, height, lead, tilt)
+    d2 = pts[0] ** 2 + pts[1] ** 2
+    above = pts[2] - 0.5 * kappa[:, None, None] * d2
+    inside = above <= h
+    return np.sqrt(np.where(inside, d2, 0.0).reshape(len(lead), -1).max(axis=1))
+
+
+def footprint_trail(ring: float, corner: float, lead: ArrayLike, tilt: ArrayLike, scallop: float) -> tuple[FloatArray, FloatArray]:
+    """How far behind the CC point the footprint is widest, on each side.
+
+    The footprint's leftmost and rightmost points (on the tangent plane, the
+    feed along +x) are where a pass's strip edges are cut; a flat end at a
+    small lead cuts them a tool radius behind its contact point, a ball end
+    beside it. Returns ``(left, right)``: the distances (mm, >= 0) behind
+    the CC point of those two points.
+
+    >>> import numpy as np
+    >>> [round(float(x), 2) for x in footprint_trail(3.0, 0.0, np.radians(1.0), 0.0, 0.2)]
+    [3.0, 3.0]
+    >>> [round(float(x), 2) for x in footprint_trail(0.0, 3.0, 0.0, 0.0, 0.05)]
+    [0.0, 0.0]
+    """
+    lead, tilt = np.broadcast_arrays(np.asarray(lead, float), np.asarray(tilt, float))
+    shape = lead.shape
+    lead, tilt = lead.ravel(), tilt.ravel()
+    radial, height = _tool_points(ring, corner)
+    left, right = np.empty(lead.size), np.empty(lead.size)
+    for s in range(0, lead.size, _CHUNK):
+        x, y, z = (p.reshape(len(lead[s : s + _CHUNK]), -1) for p in _posed_points(ring, corner, radial, height, lead[s : s + _CHUNK], tilt[s : s + _CHUNK]))
+        inside = z <= scallop
+        rows = np.arange(len(x))
+        left[s : s + _CHUNK] = -x[rows, np.argmax(np.where(inside, y, -np.inf), axis=1)]
+        right[s : s + _CHUNK] = -x[rows, np.argmin(np.where(inside, y, np.inf), axis=1)]
+    return np.maximum(left, 0.0).reshape(shape), np.maximum(right, 0.0).reshape(shape)
