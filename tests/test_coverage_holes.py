@@ -1,7 +1,8 @@
 """Issue 12: material finished right up to every hole, and no hole machined.
 
 A 24 x 24 mm plane with one island, round or sharp-cornered (a square turned
-by 30 degrees), flat and ball cutters, on the iso-parametric grid. Each run
+by 30 degrees), flat and ball cutters, on the iso-parametric grid, for every
+built-in strategy. Each run
 must pass its verdict: no sample 0.5 mm or more inside the region uncut,
 max scallop within 1.1 h there, no sample 0.5 mm or more inside the island
 finished to within h. The old masking (every cell touching a hole dropped,
@@ -74,20 +75,44 @@ def _check(result, report):
     assert report["path"]["contour_passes"] >= 1
 
 
-FLAT_REACH = pytest.mark.xfail(
+SPIRAL_CORNERS = pytest.mark.xfail(
     strict=True,
-    reason="a flat end's footprint reaches up to 2r ahead of its heel CC point, so tracks that run at the island "
-    "finish it: the keep-out of grid CC points must be the footprint's reach along the feed, not w/2",
+    reason="the spiral's ring corners leave a few uncut samples with a flat end on this plate, "
+    "with or without the island: the node spiral's corners need the same treatment as the bare nodes of "
+    "cell-centre paths (issue 12, open)",
 )
 
 
-@pytest.mark.parametrize("cutter", [pytest.param("flat", marks=FLAT_REACH), "ball"])
+@pytest.mark.parametrize("cutter", ["flat", "ball"])
 @pytest.mark.parametrize("island", ["round", "sharp"])
-def test_zigzag_finishes_up_to_the_island(tmp_path, cli, island, cutter):
-    _check(*_run(tmp_path, cli, island, cutter, "zigzag"))
+@pytest.mark.parametrize("strategy", ["zigzag", "csfc", "hilbert", "adaptive-sfc"])
+def test_every_strategy_finishes_up_to_the_island(tmp_path, cli, island, cutter, strategy):
+    _check(*_run(tmp_path, cli, island, cutter, strategy))
 
 
-@pytest.mark.xfail(strict=True, reason="csfc.py does not pass its chains through finish_boundaries yet (one line, owned by the chain-ends work)")
-@pytest.mark.parametrize("island", ["round", "sharp"])
-def test_csfc_finishes_up_to_the_island(tmp_path, cli, island):
-    _check(*_run(tmp_path, cli, island, "ball", "csfc"))
+@pytest.mark.parametrize("cutter", [pytest.param("flat", marks=SPIRAL_CORNERS), "ball"])
+def test_spiral_finishes_up_to_the_island(tmp_path, cli, cutter):
+    _check(*_run(tmp_path, cli, "round", cutter, "spiral"))
+
+
+def test_a_flat_end_keeps_its_footprint_reach_off_the_island(tmp_path, cli):
+    """The pattern stays the footprint's reach (here the flat end's diameter: at h = 0.2 the
+    whole disc finishes) from the island, and the band is finished by passes w = 6 mm apart."""
+    _, report = _run(tmp_path, cli, "round", "flat", "zigzag")
+    path = report["path"]
+    assert path["footprint_reach_mm"] == pytest.approx(6.0, abs=0.15)
+    assert path["contour_passes"] == 2
+
+
+def test_open_holes_are_crossed_and_not_checked(tmp_path, cli):
+    """A through hole: no keep-out, no contour pass, tracks run across it, the verdict still passes."""
+    hole = "[" + ", ".join(f"[{u:.5f}, {v:.5f}]" for u, v in ISLANDS["round"]) + "]"
+    job = tmp_path / "plate.toml"
+    text = PLANE.format(hole=hole, cutter="ball", strategy="zigzag").replace("holes = [", "open_holes = true\nholes = [")
+    job.write_text(text)
+    result = cli("run", job, "--out", tmp_path / "out")
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert result.code == 0, result.err
+    assert "contour_passes" not in report["path"]
+    assert "holes" not in report["verification"]
+    assert report["verdict"]["status"] == "pass"

@@ -85,6 +85,13 @@ CORE_SECTIONS: dict[str, Section] = {
                     Option("holes", LOOPS, "Keep-out loops (pockets, islands) inside the outer loop.", []),
                     Option("dxf", PATH, "A DXF file of closed loops in (u, v), instead of outer/holes."),
                     Option(
+                        "open_holes",
+                        BOOLEAN,
+                        "Treat the holes as open air (through holes): tracks may cross them and the verifier does "
+                        "not check them. Default: holes are keep-out, and no tool pose may finish their surface.",
+                        False,
+                    ),
+                    Option(
                         "corners",
                         ListOf(POINT2, length=4),
                         "Four points of the outer loop where boundary-conforming grids put their corners "

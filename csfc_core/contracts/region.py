@@ -60,6 +60,10 @@ class Region:
         Used in error messages (``job.toml: region.holes[1]: ...``).
     names : sequence of str, optional
         Names for the loops in messages (e.g. DXF entity handles), outer first.
+    open_holes : bool
+        The holes are open air (through holes): tracks may cross them and
+        nothing there is checked. Default False: holes are keep-out, no tool
+        pose may finish their surface.
     """
 
     def __init__(
@@ -71,6 +75,7 @@ class Region:
         source: str | None = None,
         field: str = "region",
         names: Sequence[str] | None = None,
+        open_holes: bool = False,
     ):
         def name(k: int) -> str:
             if names is not None:
@@ -104,6 +109,12 @@ class Region:
         if not self.polygon.is_valid:  # pragma: no cover - the checks above should catch everything
             raise InputError(explain_validity(self.polygon), source=source, field=field)
         shapely.prepare(self.polygon)
+        self.open_holes = bool(open_holes)
+
+    @property
+    def keep_out(self) -> list[FloatArray]:
+        """The holes no tool may finish: all of them, or none when they are open."""
+        return [] if self.open_holes else list(self.holes)
 
     @classmethod
     def whole_domain(cls, domain: tuple[tuple[float, float], tuple[float, float]]) -> "Region":

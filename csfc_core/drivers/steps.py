@@ -43,6 +43,12 @@ def build_surface(job: Job, registry: Registry) -> Surface:
 
 def build_region(job: Job, surface: Surface) -> Region:
     """The region of the job: inline loops, a DXF file, the CAD face's trims, or the domain."""
+    region = _region_loops(job, surface)
+    region.open_holes = bool(job["region"]["open_holes"])
+    return region
+
+
+def _region_loops(job: Job, surface: Surface) -> Region:
     section = job["region"]
     if section["dxf"] is not None:
         from csfc_core.stages.region_dxf import load_dxf_region

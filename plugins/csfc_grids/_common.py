@@ -236,7 +236,7 @@ class Domain:
         u0, v0, _, _ = region.bounds
         frame = Frame(np.array([u0, v0]), scale)
         outer = frame.to_work(region.outer)
-        holes = [frame.to_work(h) for h in region.holes]
+        holes = [frame.to_work(h) for h in region.keep_out]
         corners = opts.get("corners")
         try:
             sides = split_loop(outer, None if corners is None else frame.to_work(np.asarray(corners, float)))

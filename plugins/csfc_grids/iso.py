@@ -135,5 +135,5 @@ def cell_mask(uv: np.ndarray, region, hole_blocks: bool = True) -> np.ndarray:
     decision is made per aligned 2x2 block (active when one of its cells
     meets the region), so cover-and-merge circuits stay whole."""
     quads = shapely.polygons(np.stack([uv[:-1, :-1], uv[1:, :-1], uv[1:, 1:], uv[:-1, 1:]], axis=-2))
-    meets = meets_region(quads, region.outer, region.holes)
+    meets = meets_region(quads, region.outer, region.keep_out)
     return block_expand(meets) if hole_blocks else meets

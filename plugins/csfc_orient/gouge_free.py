@@ -242,10 +242,10 @@ KEEP_OUT_FRACTION = 0.95
 
 def _keep_out_points(surface: Surface, region: Region | None) -> cKDTree | None:
     """A kd-tree of the keep-out holes' loops, sampled every 0.1 mm or so in space (None: no hole)."""
-    if region is None or getattr(region, "open_holes", False) or not region.holes:
+    if region is None or not region.keep_out:
         return None
     pts = []
-    for loop in region.holes:
+    for loop in region.keep_out:
         P = np.vstack([loop, loop[:1]])
         S = surface.point(P[:, 0], P[:, 1])
         for k in range(len(loop)):

@@ -42,6 +42,7 @@ from csfc_core.contracts.schema import Schema
 
 from .boundary_passes import finish_boundaries
 from .densify import densify_uv
+from .junctions import cover_bare_nodes
 from .linking import air_points, safe_z
 
 FloatArray = NDArray[np.float64]
@@ -371,6 +372,8 @@ def assemble(
     chains = [c for c in chains if len(c.uv)]
     if not chains:
         raise InputError("the path strategy produced no CC point", source=request.source, field="path")
+    spurred, spurs = cover_bare_nodes(request, [(c.uv, c.cells) for c in chains])
+    chains = [Chain(uv=uv, cells=cells) for uv, cells in spurred]
     chains, end_points = extend_cell_ends(request, chains)
     finished, boundary_info = finish_boundaries(request, [(c.uv, c.cells) for c in chains])
     chains = [Chain(uv=uv, cells=cells) for uv, cells in finished]
@@ -403,6 +406,7 @@ def assemble(
     }
     out_info.update(info or {})
     out_info.update(boundary_info)
+    out_info["spurs"] = int(spurs)
     path = Toolpath(
         uv=uv_out,
         points=P_out,

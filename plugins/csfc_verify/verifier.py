@@ -226,7 +226,7 @@ def _hole_samples(
     """Samples inside the region's holes (keep-out: the tool must not finish them) and their depth."""
     from csfc_core.contracts.region import Region
 
-    holes = request.region.holes
+    holes = request.region.keep_out
     if not (opts["check_holes"] and holes):
         return None, np.empty(0)
     grids = [sample_grid(request.surface, Region(hole), spacing, opts["max_samples"]) for hole in holes]
