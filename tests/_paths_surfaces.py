@@ -81,6 +81,14 @@ class FakeStrip:
         m = 0.5 * (np.asarray(uv_a, float) + np.asarray(uv_b, float))
         return self._width(m[..., 0], m[..., 1])
 
+    def footprint_reach(self, u, v):
+        """A flat end's: the whole strip width, farther than half of it (no spurs at bare nodes)."""
+        return self._width(np.asarray(u, float), np.asarray(v, float))
+
+    def footprint_trail(self, u, v):
+        zero = np.zeros(np.shape(np.asarray(u, float)))
+        return zero, zero
+
     def best_direction(self, u, v, samples: int = 72):
         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
         n = self.surface.normal(u, v)

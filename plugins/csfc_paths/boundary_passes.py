@@ -58,6 +58,13 @@ _FAN = 8
 #: example's islands) the footprint reaches up to 0.2 mm further in. A clearance below the
 #: verifier's edge margin (0.5 mm) costs no judged coverage.
 HOLE_CLEARANCE_MM = 0.25
+#: Half the length (mm) of the moving average that smooths each pass (:func:`_even_polyline`).
+PASS_SMOOTHING_WINDOW_MM = 1.0
+#: Loop edges (a quarter strip width each) either side over which the footprint's reach, which
+#: jumps by a sampling step from edge to edge, is bounded smoothly (:func:`_smooth_upper`).
+_REACH_WINDOW = 4
+#: Deviation (mm) allowed when a pass's outline is simplified (see :func:`boundary_plan`).
+PASS_SMOOTHING_MM = 0.05
 #: A move may enter a hole's zone by this fraction of w/2 (chords of the offset curve) before it is cut.
 _SLACK = 0.1
 
@@ -140,8 +147,22 @@ def _sample_loop(loop: FloatArray, request: PathRequest, *, hole: bool) -> _Loop
         normal = -normal
     reach = half
     if hole:
-        reach = np.maximum(_filled(np.asarray(strip.footprint_reach(mid[:, 0], mid[:, 1]), float), 2 * half.max()), half)
+        reach = _smooth_upper(_filled(np.asarray(strip.footprint_reach(mid[:, 0], mid[:, 1]), float), 2 * half.max()))
+        reach = np.maximum(reach, half)
     return _Loop(P, normal, half, reach)
+
+
+def _smooth_upper(values: FloatArray, window: int = _REACH_WINDOW) -> FloatArray:
+    """A smooth upper bound of a cyclic sequence: the moving average of its moving maximum
+    (both over ``2 window + 1`` neighbours). Every value of the result is at least the
+    original there: each term of the average is a maximum over a window holding it."""
+    n = len(values)
+    if n == 0:
+        return values
+    k = np.arange(-window, window + 1)
+    idx = (np.arange(n)[:, None] + k[None, :]) % n
+    upper = values[idx].max(axis=1)
+    return upper[idx].mean(axis=1)
 
 
 def _band(lp: _Loop, dist: FloatArray, surface, seam: float) -> shapely.Geometry:
@@ -258,16 +279,20 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
         grown.append([_grown_hole(hole, _band(lp, d, surface, seam)) for d in _hole_distances(lp)])
         half_min = min(half_min, float(lp.half.min()))
     tol = _SLACK * half_min * scale
+    # The outlines of the unioned pieces step by up to a few hundredths of a mm where the offset
+    # distance changes from edge to edge; a pass must not follow those steps (each would be a
+    # sharp turn, and the leading CC points would loop round it).
+    smooth = PASS_SMOOTHING_MM * scale
     keep = shapely.union_all([g[-1] for g in grown]) if grown else Polygon()
     zone = _without_slivers(shapely.make_valid(inner.difference(keep)), (half_min * scale) ** 2)
     passes, per_loop = [], []
     if outer_line is not None:
-        passes += _lines(outer_line.difference(keep.buffer(-tol)) if holes else outer_line, 0.02 * tol)
+        passes += _lines(outer_line.difference(keep.buffer(-tol)) if holes else outer_line, smooth)
         per_loop.append(len(passes))
     for k, rings in enumerate(grown):
         others = shapely.union_all([g[-1] for m, g in enumerate(grown) if m != k]).buffer(-tol) if len(grown) > 1 else Polygon()
         allowed = shapely.make_valid(inner.difference(others))
-        found = [p for ring in reversed(rings) for p in _lines(shapely.intersection(ring.exterior, allowed), 0.02 * tol)]
+        found = [p for ring in reversed(rings) for p in _lines(shapely.intersection(ring.exterior, allowed), smooth)]
         passes += found
         per_loop.append(len(found))
     keep_out = None
@@ -276,7 +301,7 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
         shapely.prepare(keep_out)
     shapely.prepare(zone)
     reach = max((float(lp.reach.max()) for lp in loops), default=0.0)
-    return BoundaryPlan(zone, keep_out, passes, per_loop, reach, 0.25 * half_min)
+    return BoundaryPlan(zone, keep_out, passes, per_loop, reach, min(0.25 * half_min, 0.25))
 
 
 def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float):
@@ -327,15 +352,35 @@ def _ordered_passes(passes: Sequence[FloatArray], here: FloatArray | None) -> li
     return out
 
 
-def _resampled_polyline(request: PathRequest, uv: FloatArray, step: float) -> FloatArray:
-    """The polyline with every edge split to at most ``step`` mm on the surface (ends kept)."""
+def _even_polyline(request: PathRequest, uv: FloatArray, step: float, closed: bool) -> FloatArray:
+    """The polyline resampled every ``step`` mm of its length on the surface and
+    low-passed over about a millimetre (:data:`PASS_SMOOTHING_WINDOW_MM`).
+
+    The outlines the passes come from are unions of swept pieces, which step by
+    up to a tenth of a mm from piece to piece; followed as they are, every step
+    would be a sharp turn of the tool, and the CC points that lead a flat end's
+    trailing disc (:func:`leading_cc_points`) would loop round it. A moving
+    average over ``2k + 1`` points moves a curve of radius ``rho`` inwards by
+    about ``(k step)^2 / (6 rho)``: under 0.02 mm round a 10 mm loop.
+    """
     S = request.surface.point(uv[:, 0], uv[:, 1])
-    out = [uv[:1]]
-    for k in range(len(uv) - 1):
-        n = max(1, int(np.ceil(np.linalg.norm(S[k + 1] - S[k]) / step)))
-        t = np.arange(1, n + 1)[:, None] / n
-        out.append(uv[k] + t * (uv[k + 1] - uv[k]))
-    return np.vstack(out)
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(S, axis=0), axis=1))]
+    if s[-1] <= 0:
+        return uv
+    n = max(int(np.ceil(s[-1] / step)), 2)
+    t = np.linspace(0.0, s[-1], n + 1)
+    even = np.column_stack([np.interp(t, s, uv[:, 0]), np.interp(t, s, uv[:, 1])])
+    k = int(round(PASS_SMOOTHING_WINDOW_MM / step))
+    if k < 1 or len(even) < 2 * k + 3:
+        return even
+    body = even[:-1] if closed else even
+    pad = np.vstack([body[-k:], body, body[:k]]) if closed else np.vstack([np.repeat(body[:1], k, 0), body, np.repeat(body[-1:], k, 0)])
+    kernel = np.ones(2 * k + 1) / (2 * k + 1)
+    smooth = np.column_stack([np.convolve(pad[:, j], kernel, mode="valid") for j in range(2)])
+    if closed:
+        return np.vstack([smooth, smooth[:1]])
+    smooth[0], smooth[-1] = body[0], body[-1]
+    return smooth
 
 
 def _trail_towards_boundary(request: PathRequest, uv: FloatArray) -> FloatArray:
@@ -419,7 +464,7 @@ def finish_boundaries(request: PathRequest, chains: Sequence[tuple]) -> tuple[li
     length = 0.0
     for ring in passes:
         closed = len(ring) > 2 and np.allclose(ring[0], ring[-1])
-        ring = leading_cc_points(request, _resampled_polyline(request, ring, plan.step_mm), closed)
+        ring = leading_cc_points(request, _even_polyline(request, ring, plan.step_mm, closed), closed)
         S = request.surface.point(ring[:, 0], ring[:, 1])
         length += float(np.linalg.norm(np.diff(S, axis=0), axis=1).sum())
         out.append((ring, np.full((len(ring), 2), -1, dtype=np.int64)))
