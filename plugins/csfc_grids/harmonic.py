@@ -133,8 +133,11 @@ def adapt_harmonic(state, pairs, domain: Domain, opts: dict[str, Any]) -> int:
     """One adaptation step: update the control, minimise Eq. (1). Returns minimiser iterations."""
     P = state.P
     control = opts["control"]
+    # The strip's narrow direction at the nodes serves the control and the
+    # volume weight alike: evaluated once per step.
+    narrow = narrow_direction(domain, P) if control != "paper" or opts["volume_scale"] > 0 else None
     if control == "strip":
-        dx, dy, t_narrow, t_wide = narrow_direction(domain, P)
+        dx, dy, t_narrow, t_wide = narrow
         m = np.sqrt(np.maximum((t_wide / t_narrow) ** 2 - 1.0, 0.0))
         p_u, p_v = m * dx, m * dy
     else:
@@ -145,7 +148,7 @@ def adapt_harmonic(state, pairs, domain: Domain, opts: dict[str, Any]) -> int:
         state.fields["f_u"], state.fields["f_v"] = f_u, f_v
     base = domain.base_metric(P)
     if control == "aligned":
-        dx, dy, t_narrow, t_wide = narrow_direction(domain, P)
+        dx, dy, t_narrow, t_wide = narrow
         a = np.clip(1.0 - t_narrow / t_wide, 0.0, 1.0)
         m = a * np.maximum(f_u, f_v)
         p_u, p_v = m * dx, m * dy
@@ -154,7 +157,7 @@ def adapt_harmonic(state, pairs, domain: Domain, opts: dict[str, Any]) -> int:
     metric = Metric.from_control(p_u, p_v, cross_term=opts["cross_term"], base=base)
     problem = Problem(metric)
     if opts["volume_scale"] > 0:
-        w = node_weight(domain, P, "strip")
+        w = node_weight(domain, P, "strip", narrow)
         problem = Problem(metric, w / w.mean(), opts["volume_scale"], float(corner_jacobians(P).mean()))
     functional = problem.functional(P.shape[:2])
     result = minimise(functional, state.layout, P, method=opts["method"], max_iter=opts["minimise_iterations"], ftol=opts["ftol"])

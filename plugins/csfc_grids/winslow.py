@@ -69,9 +69,13 @@ class WinslowGrid(GridGenerator):
         return AdaptiveLoop(request, opts, adapt, lambda shape: {}, static=True).run(domain)
 
 
-def node_weight(domain: Domain, P: np.ndarray, kind: str) -> np.ndarray:
-    """The volume weight ``w >= 1`` at every node."""
-    _, _, t_narrow, _ = narrow_direction(domain, P)
+def node_weight(domain: Domain, P: np.ndarray, kind: str, narrow=None) -> np.ndarray:
+    """The volume weight ``w >= 1`` at every node.
+
+    ``narrow``: :func:`~._common.narrow_direction` of ``P`` when the caller
+    has it already (it is the costly part: four strip evaluations per node).
+    """
+    _, _, t_narrow, _ = narrow_direction(domain, P) if narrow is None else narrow
     t_ref = float(np.nanmax(t_narrow))
     if kind == "strip":
         return (t_ref / t_narrow) ** 2
