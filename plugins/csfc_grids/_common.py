@@ -143,9 +143,17 @@ def minimiser_options() -> list[Option]:
     ]
 
 
-def refinement_options(adapt_default: int) -> list[Option]:
+def refinement_options(adapt_default: int, patience_default: int = 0) -> list[Option]:
     return [
         Option("adapt_iterations", INTEGER, "Adaptation steps before more tracks are inserted.", adapt_default, ge=1),
+        Option(
+            "patience",
+            INTEGER,
+            "Adaptation steps without progress (no new fewest violating pairs, no new smallest total excess "
+            "sum (W - T)+) after which tracks are inserted before adapt_iterations is reached; 0: never early.",
+            patience_default,
+            ge=0,
+        ),
         Option("refinements", INTEGER, "Largest number of track insertions (Eqs. 2-3).", 40, ge=0),
         Option(
             "alpha_rel",
@@ -455,34 +463,17 @@ class AdaptiveLoop:
         budget_adapt = int(opts["adapt_iterations"])
         budget_refine = 0 if fixed_count else int(opts["refinements"])
         total = budget_adapt * (budget_refine + 1)
-        steps = 0
-        minimiser_iterations = 0
         stages = 0
         insertions: list[list[int]] = []
-        pairs: tuple[PairField, PairField]
-        feasible = False
+        self._counts = {"steps": 0, "minimiser": 0, "total": total}
         for stage in range(budget_refine + 1):
             stages = stage + 1
-            previous_bad = None
-            for it in range(budget_adapt + 1):
-                mask = domain.mask(state.P)
-                pairs = grid_pairs(domain.uv(state.P), mask, request.strip, self.families)
-                bad = int(pairs[0].violated().sum() + pairs[1].violated().sum())
-                request.progress(
-                    min(steps, total), total, f"{state.P.shape[0]}x{state.P.shape[1]} nodes, {bad} violating pairs"
-                )
-                if bad == 0:
-                    feasible = True
-                    break
-                if it == budget_adapt or (self.static and previous_bad is not None and bad >= previous_bad):
-                    break
-                previous_bad = bad
-                minimiser_iterations += self.adapt(state, pairs, domain, mask)
-                steps += 1
+            pairs, feasible = self._adapt_stage(state, domain, budget_adapt)
             if feasible or stage == budget_refine:
                 break
             state = self._insert(state, pairs, domain)
             insertions.append([int(n) for n in state.P.shape[:2]])
+        steps, minimiser_iterations = self._counts["steps"], self._counts["minimiser"]
         request.progress(total, total, "done" if feasible else "iteration budget exhausted")
         mask = domain.mask(state.P)
         grid = to_grid(domain, state.P, mask)
@@ -505,6 +496,46 @@ class AdaptiveLoop:
         )
         request.progress(total, total, summary_line(grid.info["report"]))
         return grid
+
+    def _adapt_stage(self, state: LoopState, domain: Domain, budget: int) -> tuple[tuple[PairField, PairField], bool]:
+        """Adaptation steps on one node count until the grid is feasible, the
+        budget ends, or the steps stop making progress.
+
+        Progress is a new lowest number of violating pairs or a new lowest
+        total excess ``sum (W - T)_+`` (by more than 0.1 %). After
+        ``patience`` steps without it the stage ends early: the control and
+        the minimiser have settled, and more steps on this node count only
+        repeat the same grid, so tracks are inserted at once. A static
+        control ends at the first step without fewer violating pairs.
+        Returns the pairs of the last grid evaluated and whether it is feasible.
+        """
+        request, counts = self.request, self._counts
+        patience = int(self.opts.get("patience") or 0)
+        best_bad, best_excess, idle = None, None, 0
+        for it in range(budget + 1):
+            mask = domain.mask(state.P)
+            pairs = grid_pairs(domain.uv(state.P), mask, request.strip, self.families)
+            bad = int(pairs[0].violated().sum() + pairs[1].violated().sum())
+            request.progress(
+                min(counts["steps"], counts["total"]), counts["total"],
+                f"{state.P.shape[0]}x{state.P.shape[1]} nodes, {bad} violating pairs",
+            )
+            if bad == 0:
+                return pairs, True
+            excess = _positive_excess(pairs)
+            if it == budget or (self.static and best_bad is not None and bad >= best_bad):
+                break
+            if best_bad is None or bad < best_bad or excess < best_excess * (1.0 - 1e-3):
+                idle = 0
+            else:
+                idle += 1
+                if patience and idle >= patience:
+                    break
+            best_bad = bad if best_bad is None else min(best_bad, bad)
+            best_excess = excess if best_excess is None else min(best_excess, excess)
+            counts["minimiser"] += self.adapt(state, pairs, domain, mask)
+            counts["steps"] += 1
+        return pairs, False
 
     def _insert(self, state: LoopState, pairs: tuple[PairField, PairField], domain: Domain) -> LoopState:
         opts = self.opts
@@ -532,6 +563,15 @@ class AdaptiveLoop:
             P = domain.initial_grid(shape)
         fields = {k: resample_index(v, shape) for k, v in state.fields.items()}
         return LoopState(P, fields, layout)
+
+
+def _positive_excess(pairs: tuple[PairField, PairField]) -> float:
+    """``sum (W - T)_+`` over the active pairs of both families."""
+    total = 0.0
+    for field_ in pairs:
+        with np.errstate(invalid="ignore"):
+            total += float(np.where(field_.active & (field_.W > field_.T), field_.W - field_.T, 0.0).sum())
+    return total
 
 
 def narrow_direction(domain: Domain, P: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
