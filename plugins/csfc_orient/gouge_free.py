@@ -90,6 +90,12 @@ class OrientOptions:
         )
 
 
+#: Poses per batch of the gouge check: (batch x tool points) arrays of a few tens of MB.
+POSE_CHUNK = 2048
+#: Gauss-Newton steps of a foot point from its tangent-plane start.
+FOOT_ITERATIONS = 3
+
+
 def _unit(v: FloatArray) -> FloatArray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.where(n > 0, n, 1.0)
@@ -122,6 +128,7 @@ class Orienter:
         if options.gouge_check:
             self._samples, self._uv, self._box = _surface_samples(surface, region, spacing=min(cutter.cutter.radius / 4.0, 1.0))
             self._tree = cKDTree(self._samples)
+            self._pinv = _tangent_inverses(surface, self._uv)
             self._tool_points = self._bottom_points(cutter.cutter)
 
     def _raw_pose(self, uv: FloatArray, feed: FloatArray, extra_lead: FloatArray | None = None) -> Poses:
@@ -167,9 +174,28 @@ class Orienter:
         """Deepest penetration of the tool's lower surface into the design surface at each pose (mm).
 
         Points on the tool's bottom (rings of the flat disc, the corner torus or
-        the ball) are measured against the nearest surface sample along that
-        sample's normal - a thin rim crescent that a point-in-tool test on
-        sparse samples would miss is caught this way.
+        the ball) are measured against the surface along the normal at their
+        foot point - a thin rim crescent that a point-in-tool test on sparse
+        samples would miss is caught this way. Poses are taken
+        :data:`POSE_CHUNK` at a time, so memory stays bounded whatever the
+        path's length.
+        """
+        out = np.empty(len(tips))
+        for start in range(0, len(tips), POSE_CHUNK):
+            part = slice(start, start + POSE_CHUNK)
+            out[part] = self._depth_chunk(np.asarray(tips[part], float), np.asarray(axes[part], float))
+        return out
+
+    def _depth_chunk(self, tips: FloatArray, axes: FloatArray) -> FloatArray:
+        """:meth:`gouge_depth` of one chunk of poses.
+
+        The sheet of the surface a pose is measured against is the one of the
+        surface sample nearest to its tip (one kd-tree query per pose, so a
+        part of the surface that comes back near the tool counts). Each tool
+        point starts its foot-point search at that sample's tangent-plane
+        prediction ``uv_s + J_s^+ (P - S_s)`` instead of its own nearest
+        sample: a 180-fold smaller kd-tree query, and a start within the
+        second-order term of the sample's tangent plane.
         """
         e1 = _unit(np.cross(axes, np.where(np.abs(axes[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])))
         e2 = np.cross(axes, e1)
@@ -180,16 +206,17 @@ class Orienter:
             + (rho * sin_t)[None, :, None] * e2[:, None, :]
             + z[None, :, None] * axes[:, None, :]
         )
-        P = P.reshape(-1, 3)
-        _, nearest = self._tree.query(P)
-        d = self._distance_above(P, self._uv[nearest])
+        _, nearest = self._tree.query(tips)
+        offset = P - self._samples[nearest][:, None, :]
+        uv = self._uv[nearest][:, None, :] + np.einsum("nij,nkj->nki", self._pinv[nearest], offset)
+        d = self._distance_above(P.reshape(-1, 3), uv.reshape(-1, 2))
         return (-d).reshape(len(tips), -1).max(axis=1)
 
     def _distance_above(self, P: FloatArray, uv: FloatArray) -> FloatArray:
         """Signed distance of points above the surface, by Gauss-Newton foot points from ``uv``."""
         (u0, v0), (u1, v1) = self._box
         uv = uv.copy()
-        for _ in range(3):
+        for _ in range(FOOT_ITERATIONS):
             dv = self.surface.derivatives(uv[:, 0], uv[:, 1], order=1)
             r = P - dv.S
             E, F, G = (np.einsum("ij,ij->i", a, b) for a, b in ((dv.Su, dv.Su), (dv.Su, dv.Sv), (dv.Sv, dv.Sv)))
@@ -271,6 +298,7 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
     path = _sweep_chain_ends(path)
     on = np.all(np.isfinite(path.uv), axis=1)
     poses = _poses(orienter, path, Poses.empty(len(path)), np.flatnonzero(on))
+    mid = np.full(max(len(path) - 1, 0), np.nan)  # gouge depth halfway along each segment (NaN: not known)
     added_total = 0
     for level in range(passes + 1):
         T, A = poses.tips, poses.axes
@@ -289,20 +317,40 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
         turn_steps = np.ceil(turn / np.radians(PIVOT_STEP_DEG)).astype(int)
         splits = np.where(pivot, np.maximum(splits, turn_steps) + 1, splits)  # + the arrival pose
         if orienter.checks_gouges:
-            seg = k[feed_seg]
-            mid_depth = orienter.gouge_depth(0.5 * (T[seg - 1] + T[seg]), _unit(A[seg - 1] + A[seg]))
+            mid = _mid_depths(orienter, T, A, k[feed_seg] - 1, mid)
             gouging = np.zeros(len(path) - 1, bool)
-            gouging[seg - 1] = mid_depth > orienter.options.gouge_tolerance_mm
+            gouging[feed_seg] = mid[feed_seg] > orienter.options.gouge_tolerance_mm
             splits = np.where(gouging, np.maximum(splits, 2), splits)
         splits = np.maximum(splits, 1)
         if np.all(splits <= 1) or level == passes:
             break
         path, source_row = _insert(path, splits, orienter.surface, pivot)
+        mid = _carried_mid_depths(mid, source_row)
         added_total += int(np.count_nonzero(source_row < 0))
         on = np.all(np.isfinite(path.uv), axis=1)
         poses = _poses(orienter, path, poses.gather(source_row), np.flatnonzero(on & (source_row < 0)))
     path.info = {**path.info, "orientation_points_added": added_total}
     return path, poses
+
+
+def _mid_depths(orienter: Orienter, T: FloatArray, A: FloatArray, segments: NDArray[np.int_], mid: FloatArray) -> FloatArray:
+    """Gouge depth halfway along the feed segments ``segments`` (segment ``s`` joins rows ``s`` and
+    ``s + 1``), computed only where ``mid`` does not know it yet; ``mid`` is updated and returned."""
+    todo = segments[np.isnan(mid[segments])]
+    if len(todo):
+        mid[todo] = orienter.gouge_depth(0.5 * (T[todo] + T[todo + 1]), _unit(A[todo] + A[todo + 1]))
+    return mid
+
+
+def _carried_mid_depths(mid: FloatArray, source_row: NDArray[np.int_]) -> FloatArray:
+    """The halfway depths of a path after :func:`_insert`: a segment between two old rows that were
+    neighbours keeps its depth (both poses are kept, so the halfway pose is the same); the others
+    are unknown (NaN)."""
+    a, b = source_row[:-1], source_row[1:]
+    kept = (a >= 0) & (b == a + 1)
+    out = np.full(len(source_row) - 1, np.nan)
+    out[kept] = mid[a[kept]]
+    return out
 
 
 def _sweep_chain_ends(path: Toolpath) -> Toolpath:
@@ -405,6 +453,18 @@ def _turned(f0: FloatArray, f1: FloatArray, normal: FloatArray, t: FloatArray) -
     phi = np.where(opposite & (c < 0), t * np.pi, phi)
     side = np.cross(axis, f0)
     return _unit(np.cos(phi)[:, None] * f0 + np.sin(phi)[:, None] * side)
+
+
+def _tangent_inverses(surface: Surface, uv: FloatArray) -> FloatArray:
+    """Per sample the pseudo-inverse ``(J^T J)^-1 J^T`` (2x3) of ``J = [S_u S_v]``: it maps a 3-D offset
+    from the sample to the parameter offset of its projection on the sample's tangent plane."""
+    d = surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+    E, F, G = (np.einsum("ij,ij->i", a, b) for a, b in ((d.Su, d.Su), (d.Su, d.Sv), (d.Sv, d.Sv)))
+    det = E * G - F * F
+    det = np.where(np.abs(det) > 0, det, np.inf)  # a degenerate sample predicts no offset
+    row_u = (G[:, None] * d.Su - F[:, None] * d.Sv) / det[:, None]
+    row_v = (E[:, None] * d.Sv - F[:, None] * d.Su) / det[:, None]
+    return np.stack([row_u, row_v], axis=1)
 
 
 def _surface_samples(surface: Surface, region: Region | None, spacing: float):
