@@ -37,7 +37,6 @@ from typing import Callable, Protocol, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize
 
 from .functional import CORNERS, GridFunctional, Metric, node_slice
 
@@ -366,6 +365,10 @@ def _lbfgs(functional, layout, P0, f0, max_iter, ftol, gtol, callback, memory: i
 
 # ------------------------------------------------------------------ L-BFGS-B
 def _lbfgs_b(functional, layout, P0, f0, max_iter, ftol, gtol, callback):
+    # Imported on use: scipy.optimize costs most of a second to import, and the
+    # default minimiser does not need it.
+    from scipy.optimize import minimize
+
     h = _scale(P0)
     cells = (P0.shape[0] - 1) * (P0.shape[1] - 1)
     best = {"f": f0, "x": layout.pack(P0), "g": None}

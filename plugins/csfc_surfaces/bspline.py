@@ -49,7 +49,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import NdBSpline
 
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.geometry import Derivatives, Surface
@@ -108,6 +107,10 @@ class BSplineSurface(Surface):
         else:
             # Homogeneous coordinates (w x, w y, w z, w): a polynomial spline in R^4.
             coefficients = np.concatenate([P * net.weights[..., None], net.weights[..., None]], axis=-1)
+        # Imported here, not with the module: scipy.interpolate takes about half a
+        # second to import, and every csfc command registers this plugin.
+        from scipy.interpolate import NdBSpline
+
         # Extrapolating keeps values finite just outside the domain, where grid
         # generators and foot-point searches may probe.
         self._spline = NdBSpline((tu, tv), np.ascontiguousarray(coefficients), (p, q), extrapolate=True)
