@@ -10,6 +10,7 @@ report.json and the files it writes.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -77,8 +78,26 @@ STAGES: tuple[Stage, ...] = (
 RUN_FILES = ("report.json", "timing.json", "report.html")
 
 #: Report keys that measure the machine, not the job: kept out of report.json
-#: (which must be byte-identical for the same job) and written to timing.json.
+#: (which must be byte-identical for the same job) and written to timing.json,
+#: beside each stage's wall time ``{stage}_s`` and the process's peak resident
+#: set size after it, ``{stage}_peak_rss_mb`` (``peak_rss_mb``: after the last).
 TIMING_KEYS = ("time_s", "elapsed_s", "pairs_per_second")
+
+
+def peak_rss_mb() -> float | None:
+    """Peak resident set size of this process so far (MiB), or None where the
+    platform does not report it (no :mod:`resource` module, e.g. Windows).
+
+    The peak is the process's, not a stage's own: read after each stage it is
+    the largest footprint up to and including that stage.
+    """
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - Windows
+        return None
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    # Linux reports KiB, macOS bytes.
+    return peak / (1024.0 * 1024.0) if sys.platform == "darwin" else peak / 1024.0
 
 
 def stage_names() -> tuple[str, ...]:
@@ -152,6 +171,10 @@ def _run_stage(state: RunState, row: Stage, index: int) -> None:
     finally:
         state.progress = outer
     state.timing[f"{row.name}_s"] = time.perf_counter() - clock
+    peak = peak_rss_mb()
+    if peak is not None:
+        state.timing[f"{row.name}_peak_rss_mb"] = peak
+        state.timing["peak_rss_mb"] = peak
 
 
 def _finish(state: RunState) -> None:
