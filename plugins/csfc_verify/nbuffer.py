@@ -33,6 +33,8 @@ Continuous motion
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +48,17 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def worker_threads() -> int:
+    """Threads for the sample chunks: ``CSFC_THREADS`` if set (as for the strip
+    model), else every core, at most 8. The kd-tree pair search and numpy's
+    loops release the GIL, so chunks on threads use the cores."""
+    try:
+        wanted = int(os.environ.get("CSFC_THREADS", "0"))
+    except ValueError:
+        wanted = 0
+    return max(1, min(wanted or (os.cpu_count() or 1), 8))
 #: Differences of entry parameters below this (mm) are rounding, not shape.
 _PLATEAU = 1e-9
 
@@ -205,21 +218,37 @@ class MaterialModel:
         return np.where(ok, s_in, np.inf)
 
     # -- many samples ------------------------------------------------------
-    def remaining(self, P: FloatArray, N: FloatArray, chunk: int = 2048, progress=None) -> Remaining:
-        """``s*`` at the samples ``P`` with unit normals ``N`` (each (n, 3))."""
+    def remaining(self, P: FloatArray, N: FloatArray, chunk: int = 2048, progress=None, threads: int | None = None) -> Remaining:
+        """``s*`` at the samples ``P`` with unit normals ``N`` (each (n, 3)).
+
+        Chunks of ``chunk`` samples are independent; they run on ``threads``
+        threads (default :func:`worker_threads`) and are gathered in order, so
+        the result does not depend on the thread count. Only the chunks in
+        flight hold sample-pose pairs.
+        """
         n = len(P)
         best = np.full(n, np.inf)
         pose = np.full(n, -1, np.int64)
         pairs = refined = 0
-        chunks = range(0, n, chunk)
-        for c, start in enumerate(chunks):
-            stop = min(start + chunk, n)
-            got = self._chunk(P[start:stop], N[start:stop])
-            best[start:stop], pose[start:stop] = got[0], got[1]
-            pairs += got[2]
-            refined += got[3]
-            if progress is not None:
-                progress(c + 1, len(chunks))
+        starts = list(range(0, n, chunk))
+        threads = worker_threads() if threads is None else max(1, int(threads))
+
+        def work(start: int):
+            return self._chunk(P[start : start + chunk], N[start : start + chunk])
+
+        pool = ThreadPoolExecutor(threads, thread_name_prefix="csfc-nbuffer") if threads > 1 and len(starts) > 1 else None
+        try:
+            results = pool.map(work, starts) if pool is not None else map(work, starts)
+            for c, (start, got) in enumerate(zip(starts, results)):
+                stop = min(start + chunk, n)
+                best[start:stop], pose[start:stop] = got[0], got[1]
+                pairs += got[2]
+                refined += got[3]
+                if progress is not None:
+                    progress(c + 1, len(starts))
+        finally:
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
         return Remaining(best, pose, pairs, refined)
 
     def _chunk(self, P: FloatArray, N: FloatArray) -> tuple[FloatArray, IntArray, int, int]:
