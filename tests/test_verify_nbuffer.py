@@ -185,3 +185,14 @@ def test_ball_scallop_does_not_depend_on_the_pass_direction(w, angle):
     rep = verify(PLANE, REGION, Cutter("ball", r, r), path, spacing=0.3)
     assert rep["max_scallop_mm"] == pytest.approx(r - np.sqrt(r * r - (w / 2) ** 2), rel=0.02)
     assert rep["uncut_fraction"] == 0.0
+
+
+def test_the_thread_count_does_not_change_the_result(monkeypatch):
+    """Sample chunks run on threads and are gathered in order: one thread or three, the same report."""
+    r, lead, w = 3.0, 5.0, 4.0
+    reports = []
+    for threads in ("1", "3"):
+        monkeypatch.setenv("CSFC_THREADS", threads)
+        report = verify(PLANE, REGION, Cutter("flat", r), tilted_flat_path(r, lead, w), chunk=512)
+        reports.append({k: v for k, v in report.items() if k not in ("time_s", "pairs_per_second")})
+    assert reports[0] == reports[1]
