@@ -304,7 +304,7 @@ CORE_SECTIONS: dict[str, Section] = {
                 [
                     Option("grids", ListOf(STRING, min_length=1), "Grid generators (default: all installed)."),
                     Option("strategies", ListOf(STRING, min_length=1), "Path strategies (default: all installed)."),
-                    Option("processes", INTEGER, "Cells run in parallel processes (1: in this process).", 2, ge=1),
+                    Option("processes", INTEGER, "Cells run in parallel processes (default: one per core; 1: in this process).", ge=1),
                     Option(
                         "grid_options",
                         TABLE,

@@ -225,7 +225,9 @@ def compare(
     out: Path = typer.Option(..., "--out", help="Folder for compare.json/.md/.csv and one folder per cell."),
     grids: Optional[str] = typer.Option(None, "--grids", help="Comma-separated grid generators."),
     strategies: Optional[str] = typer.Option(None, "--strategies", help="Comma-separated path strategies."),
-    processes: Optional[int] = typer.Option(None, "--processes", min=1, help="Parallel processes."),
+    processes: Optional[int] = typer.Option(
+        None, "--jobs", "-j", "--processes", min=1, help="Parallel processes (default: one per core); the files do not depend on it."
+    ),
 ) -> None:
     """Run a matrix of grid generators x path strategies, every cell verified; tabulate (Table 1)."""
     from csfc_core.drivers import compare as compare_mod
@@ -253,7 +255,9 @@ def sweep(
     file: Path = typer.Argument(..., help="Sweep file (TOML): a base job and lists of values."),
     out: Path = typer.Option(..., "--out", help="Folder for sweep.json/.md/.csv, sweep.png and one folder per point."),
     dask: Optional[str] = typer.Option(None, "--dask", help="Run on the Dask scheduler at this address (extra 'dask')."),
-    processes: Optional[int] = typer.Option(None, "--processes", min=1, help="Local worker processes."),
+    processes: Optional[int] = typer.Option(
+        None, "--jobs", "-j", "--processes", min=1, help="Local worker processes (default: one per core); the files do not depend on it."
+    ),
 ) -> None:
     """Run a job over the cartesian product of parameter lists (tolerances, cutters, strategies...)."""
     from csfc_core.drivers.sweep import load_sweep, run_sweep

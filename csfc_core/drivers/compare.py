@@ -10,7 +10,8 @@ own options of that section if the job names the same plugin, then
 ``[compare] grid_options`` (``path_options``) for the plugin and for the cell
 (``"<grid>-<strategy>"``), later ones winning. Cells whose grid sections agree
 share one grid, made once (by default: one grid per generator). Groups of
-cells sharing a grid run in parallel processes; a cell that fails is reported
+cells sharing a grid run in parallel processes (``--jobs``, default one per
+core); a cell that fails is reported
 in its row (``status``) and does not stop the others.
 
 Files in ``DIR``: ``compare.json`` (every figure of every cell), ``compare.md``,
@@ -28,6 +29,7 @@ import csv
 import dataclasses
 import io
 import json
+import os
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor
@@ -206,6 +208,20 @@ class Outcome:
     timing: dict[str, float]
 
 
+def worker_count(requested: int | None) -> int:
+    """Worker processes: ``requested``, or by default one per core this process may use.
+
+    The outputs do not depend on it: cells are gathered in matrix order and
+    each is computed the same way in any process.
+    """
+    if requested:
+        return int(requested)
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def _failed(exc: BaseException, seconds: float, source: str | None = None) -> Outcome:
     row, trace = failed_row(exc, source)
     files = {"error.txt": trace.encode()} if trace else {}
@@ -285,7 +301,7 @@ def run_compare(
     cells = matrix(job, registry, grids, strategies)
     jobs = cell_jobs(job, registry, cells)
     bound = lower_bound_of(job, registry)  # bad input (surface, cutter) fails here, before any cell runs
-    workers = processes or job["compare"]["processes"]
+    workers = worker_count(processes or job["compare"]["processes"])
     keys = list(dict.fromkeys(grid_key(j) for j in jobs))
     members = [[i for i, j in enumerate(jobs) if grid_key(j) == key] for key in keys]
     group_outcomes = _run_groups([[jobs[i] for i in idx] for idx in members], workers)

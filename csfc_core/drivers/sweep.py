@@ -9,7 +9,7 @@ A sweep file is TOML with one ``[sweep]`` table::
     strategy = ["zigzag", "csfc"]         # short for path.strategy
 
     # optional settings
-    processes = 2           # local worker processes (default 2; 1 runs in this process)
+    processes = 2           # local worker processes (default: one per core; 1 runs in this process)
     until = "verify"        # last stage of every run: a stage name, e.g. grid, path, post, verify
     plots = false           # write each point's PNGs (grid, path, scallop map)
     bound = true            # compute each point's lower bound on the path length
@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from csfc_core.drivers.compare import COLUMNS, Outcome, csv_text, failed_row, ran, row_metrics, row_status
+from csfc_core.drivers.compare import COLUMNS, Outcome, csv_text, failed_row, ran, row_metrics, row_status, worker_count
 from csfc_core.drivers.pipeline import stage_names
 from csfc_core.contracts.errors import InputError, NotAvailableError
 from csfc_core.contracts.job import CORE_SECTIONS, Job, load_job, load_job_text, read_toml_file, validate_job
@@ -68,7 +68,7 @@ ALIASES = {
 SETTINGS = Schema(
     [
         Option("job", STRING, "The base job: a job file (relative to the sweep file) or a built-in example name."),
-        Option("processes", INTEGER, "Local worker processes (1: in this process).", 2, ge=1),
+        Option("processes", INTEGER, "Local worker processes (default: one per core; 1: in this process).", ge=1),
         Option("until", STRING, "Last stage of every run (see the pipeline page).", "verify", choices=stage_names()),
         Option("plots", BOOLEAN, "Write each point's PNG plots.", False),
         Option("bound", BOOLEAN, "Compute each point's lower bound on the path length.", True),
@@ -283,7 +283,7 @@ def run_sweep(
     ``dask`` is a scheduler address (``tcp://host:8786``) or a ``distributed.Client``.
     """
     started = time.perf_counter()
-    outcomes = _run_points(sweep, dask, processes or sweep.settings["processes"])
+    outcomes = _run_points(sweep, dask, worker_count(processes or sweep.settings["processes"]))
     rows, timing, outputs = [], {}, OutputSet()
     for index, (values, outcome) in enumerate(zip(sweep.values(), outcomes)):
         folder = f"{index:03d}"
