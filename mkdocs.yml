@@ -54,6 +54,7 @@ nav:
   - Concepts: concepts.md
   - Algorithms: algorithms.md
   - Table 1, measured: table1.md
+  - Performance: performance.md
   - Tutorials:
       - Reproduce Table 1: tutorials/table1.md
       - A trimmed surface from DXF: tutorials/dxf-islands.md

@@ -1,0 +1,130 @@
+"""Per-stage wall time and peak RSS of whole ``csfc run`` jobs, as a user runs them.
+
+Each job runs as its own ``python -m csfc_core run JOB --out TMP`` process (so the
+peak RSS is that job's alone, and interpreter start and imports are counted as a
+user sees them); the per-stage figures come from the run's ``timing.json``:
+``{stage}_s`` (wall time of the stage) and ``{stage}_peak_rss_mb`` (the process's
+peak resident set size after the stage).
+
+Jobs: the built-in examples ``unimodal`` (the paper's Example 1), ``pocket`` and
+``blade``; with ``--all`` also issue 15's heavy jobs from ``benchmarks/jobs/``:
+``dome_ball`` (120 x 90 mm dome with ripples, ball r = 4, h = 0.02, harmonic +
+adaptive-sfc) and ``bspline_face`` (bicubic B-spline face, ball r = 5, h = 0.03).
+A ratio to OpenCAMLib is added where ``benchmarks/peer_ocl.py`` exists and
+reports the same job (not in this tree yet: the field is then absent).
+
+Run from the repository root::
+
+    python benchmarks/pipeline.py [--jobs unimodal,pocket] [--all] [--repeat 1] [--no-verify]
+
+Prints one JSON object. Goals (issue 15, 2 cores): Example 1 including
+verification <= 3 s wall; the dome-kind ball job <= 0.1 x OpenCAMLib and
+<= 1 GB peak RSS; the B-spline face job <= 20 s. The machine is shared, so
+compare figures measured back to back, and repeat (``--repeat``: the fastest
+run of each job is kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+EXAMPLES = ["unimodal", "pocket", "blade"]
+HEAVY = {"dome_ball": HERE / "jobs" / "dome_ball.toml", "bspline_face": HERE / "jobs" / "bspline_face.toml"}
+STAGES = ["surface", "region", "strip", "grid", "path", "orient", "kinematics", "post", "verify"]
+
+
+def run_once(job: str, verify: bool) -> dict:
+    """One ``csfc run`` of ``job`` in a fresh interpreter: wall time, exit code, stage figures."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out"
+        command = [sys.executable, "-m", "csfc_core", "run", job, "--out", str(out)]
+        if not verify:
+            command.append("--no-verify")
+        start = time.perf_counter()
+        with tempfile.TemporaryFile() as err:
+            child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=err)
+            # wait4 gives this child's own peak RSS (KiB on Linux), also for csfc versions without timing RSS.
+            _, status, usage = os.wait4(child.pid, 0)
+            child.returncode = os.waitstatus_to_exitcode(status)
+            wall = time.perf_counter() - start
+            err.seek(0)
+            stderr = err.read().decode(errors="replace")
+        timing_file, report_file = out / "timing.json", out / "report.json"
+        timing = json.loads(timing_file.read_text()) if timing_file.exists() else {}
+        report = json.loads(report_file.read_text()) if report_file.exists() else {}
+    result = {
+        "wall_s": round(wall, 3),
+        "exit_code": child.returncode,
+        "process_peak_rss_mb": round(usage.ru_maxrss / 1024.0, 1),
+        "stages_s": {s: round(timing[f"{s}_s"], 3) for s in STAGES if f"{s}_s" in timing},
+        "stages_peak_rss_mb": {s: round(timing[f"{s}_peak_rss_mb"], 1) for s in STAGES if f"{s}_peak_rss_mb" in timing},
+        "peak_rss_mb": round(timing.get("peak_rss_mb", float("nan")), 1),
+    }
+    if "verification.pairs_per_second" in timing:
+        result["verification_pairs_per_second"] = round(timing["verification.pairs_per_second"])
+    grid = report.get("grid", {})
+    result["grid"] = {k: grid[k] for k in ("node_shape", "nodes", "feasible", "worst_ratio", "iterations") if k in grid}
+    verdict = report.get("verdict", {})
+    result["verdict"] = verdict.get("status")
+    if "verification" in report and "max_scallop_mm" in report["verification"]:
+        result["max_scallop_mm"] = report["verification"]["max_scallop_mm"]
+    if child.returncode not in (0, 3):  # 3: the run finished with a failing verdict
+        result["stderr_tail"] = stderr.strip().splitlines()[-3:]
+    return result
+
+
+def peer_ratio(name: str, wall: float) -> float | None:
+    """csfc's wall time over OpenCAMLib's on the same job, when a peer benchmark reports it."""
+    peer = HERE / "peer_ocl.py"
+    if not peer.exists() or name != "dome_ball":
+        return None
+    done = subprocess.run([sys.executable, str(peer), "--json"], capture_output=True, text=True)
+    try:
+        return wall / float(json.loads(done.stdout)["ocl_wall_s"])
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--jobs", help="comma-separated job names (examples or " + ", ".join(HEAVY) + ")")
+    parser.add_argument("--all", action="store_true", help="also the heavy jobs of benchmarks/jobs/")
+    parser.add_argument("--repeat", type=int, default=1, help="runs per job; the fastest is reported")
+    parser.add_argument("--no-verify", action="store_true", help="skip the verification stage")
+    args = parser.parse_args()
+    names = args.jobs.split(",") if args.jobs else EXAMPLES + (list(HEAVY) if args.all else [])
+    results = {}
+    for name in names:
+        job = str(HEAVY[name]) if name in HEAVY else name
+        runs = [run_once(job, not args.no_verify) for _ in range(max(1, args.repeat))]
+        best = min(runs, key=lambda r: r["wall_s"])
+        best["walls_s"] = [r["wall_s"] for r in runs]
+        ratio = peer_ratio(name, best["wall_s"])
+        if ratio is not None:
+            best["ratio_to_opencamlib"] = round(ratio, 3)
+        results[name] = best
+        print(f"{name}: {best['wall_s']:.2f} s, peak {best['peak_rss_mb']} MB", file=sys.stderr, flush=True)
+    print(
+        json.dumps(
+            {
+                "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform()},
+                "goals": {"unimodal_wall_s": 3.0, "dome_ball_ratio_to_opencamlib": 0.1, "dome_ball_peak_rss_mb": 1024,
+                          "bspline_face_wall_s": 20.0},
+                "jobs": results,
+            },
+            indent=2,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
