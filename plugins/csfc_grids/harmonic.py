@@ -46,8 +46,19 @@ Where the defaults depart from the literal paper, and why (measured with
 * ``boundary = "equidistribute"``: boundary nodes are placed along each side
   by the strip width and held fixed (see :mod:`._common`).
 
+* ``patience = 3``: a refinement stage ends after three adaptation steps
+  without progress (no new fewest violating pairs, no new smallest total
+  excess) instead of always running all ``adapt_iterations``. Once the
+  control has saturated the later steps of a stage only repeat the same
+  grid; ending early cuts Example 1 from 570 to 199 adaptation steps (grid
+  stage 14 s -> 5 s on 2 shared cores) and, because the control keeps
+  growing across insertions, the final grid is slightly *smaller* (1218
+  nodes instead of 1271; pocket 395 and blade 2365 nodes as before).
+  ``patience = 0`` restores the full budget per stage. The node counts in
+  the notes above were measured with the full budget.
+
 Measured node counts (``benchmarks/grids.py``): Example 1 iso-parametric
-2376, winslow 1333, harmonic 1271. On the irregular ``pocket`` and
+2376, winslow 1333, harmonic 1218 (1271 with ``patience = 0``). On the irregular ``pocket`` and
 ``blade`` regions the masked bounding-box iso-parametric grid needs fewer
 nodes (284 and 1506) than any boundary-conforming grid (395 and 2365).
 """
@@ -109,7 +120,7 @@ class HarmonicGrid(GridGenerator):
                 1.0,
                 ge=0,
             ),
-            *refinement_options(adapt_default=25),
+            *refinement_options(adapt_default=25, patience_default=3),
             *minimiser_options(),
             *direction_options(),
             *region_options(),
@@ -133,8 +144,11 @@ def adapt_harmonic(state, pairs, domain: Domain, opts: dict[str, Any]) -> int:
     """One adaptation step: update the control, minimise Eq. (1). Returns minimiser iterations."""
     P = state.P
     control = opts["control"]
+    # The strip's narrow direction at the nodes serves the control and the
+    # volume weight alike: evaluated once per step.
+    narrow = narrow_direction(domain, P) if control != "paper" or opts["volume_scale"] > 0 else None
     if control == "strip":
-        dx, dy, t_narrow, t_wide = narrow_direction(domain, P)
+        dx, dy, t_narrow, t_wide = narrow
         m = np.sqrt(np.maximum((t_wide / t_narrow) ** 2 - 1.0, 0.0))
         p_u, p_v = m * dx, m * dy
     else:
@@ -145,7 +159,7 @@ def adapt_harmonic(state, pairs, domain: Domain, opts: dict[str, Any]) -> int:
         state.fields["f_u"], state.fields["f_v"] = f_u, f_v
     base = domain.base_metric(P)
     if control == "aligned":
-        dx, dy, t_narrow, t_wide = narrow_direction(domain, P)
+        dx, dy, t_narrow, t_wide = narrow
         a = np.clip(1.0 - t_narrow / t_wide, 0.0, 1.0)
         m = a * np.maximum(f_u, f_v)
         p_u, p_v = m * dx, m * dy
@@ -154,7 +168,7 @@ def adapt_harmonic(state, pairs, domain: Domain, opts: dict[str, Any]) -> int:
     metric = Metric.from_control(p_u, p_v, cross_term=opts["cross_term"], base=base)
     problem = Problem(metric)
     if opts["volume_scale"] > 0:
-        w = node_weight(domain, P, "strip")
+        w = node_weight(domain, P, "strip", narrow)
         problem = Problem(metric, w / w.mean(), opts["volume_scale"], float(corner_jacobians(P).mean()))
     functional = problem.functional(P.shape[:2])
     result = minimise(functional, state.layout, P, method=opts["method"], max_iter=opts["minimise_iterations"], ftol=opts["ftol"])
