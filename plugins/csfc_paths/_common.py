@@ -40,9 +40,9 @@ from csfc_core.contracts.interfaces import PathRequest
 from csfc_core.contracts.model import Grid, MoveKind, Toolpath
 from csfc_core.contracts.schema import Schema
 
-from .boundary_passes import finish_boundaries
+from .boundary_passes import boundary_plan, finish_boundaries
 from .densify import densify_uv
-from .junctions import cover_bare_nodes
+from .spurs import add_spurs
 from .linking import air_points, safe_z
 
 FloatArray = NDArray[np.float64]
@@ -372,11 +372,11 @@ def assemble(
     chains = [c for c in chains if len(c.uv)]
     if not chains:
         raise InputError("the path strategy produced no CC point", source=request.source, field="path")
-    spurred, spurs = cover_bare_nodes(request, [(c.uv, c.cells) for c in chains])
-    chains = [Chain(uv=uv, cells=cells) for uv, cells in spurred]
     chains, end_points = extend_cell_ends(request, chains)
-    finished, boundary_info = finish_boundaries(request, [(c.uv, c.cells) for c in chains])
-    chains = [Chain(uv=uv, cells=cells) for uv, cells in finished]
+    plan = boundary_plan(request)
+    finished, boundary_info = finish_boundaries(request, [(c.uv, c.cells) for c in chains], plan)
+    spurred, spurs = add_spurs(request, finished, None if plan is None else plan.zone)
+    chains = [Chain(uv=uv, cells=cells) for uv, cells in spurred]
     dense_uv, dense_cells, added = _densify_chains(request, chains)
     sizes = np.array([len(u) for u in dense_uv])
     all_uv = np.vstack(dense_uv)

@@ -444,14 +444,14 @@ def _uv_steps(surface, uv: FloatArray, step: FloatArray) -> FloatArray:
     return np.column_stack([(G * a - F * b) / det, (E * b - F * a) / det])
 
 
-def finish_boundaries(request: PathRequest, chains: Sequence[tuple]) -> tuple[list[tuple], dict]:
+def finish_boundaries(request: PathRequest, chains: Sequence[tuple], plan: BoundaryPlan | None = None) -> tuple[list[tuple], dict]:
     """Chains kept in the zone (moved, split), followed by the contour passes.
 
-    ``chains`` are ``(uv, cells)`` pairs (``cells`` may be None). Returns the new pairs and ``info`` entries (``contour_passes``,
+    ``chains`` are ``(uv, cells)`` pairs (``cells`` may be None), ``plan`` the
+    region's :func:`boundary_plan` (None: nothing to do). Returns the new pairs and ``info`` entries (``contour_passes``,
     ``cc_points_moved``, ``chain_splits``, ``footprint_reach_mm``,
     ``contour_length_mm``). A rectangle without holes is returned unchanged.
     """
-    plan = boundary_plan(request)
     if plan is None:
         return list(chains), {}
     uv_tol = 1e-9 * max(1.0, float(np.abs(np.asarray(request.region.bounds)).max()))
