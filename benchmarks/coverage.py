@@ -1,7 +1,7 @@
 """Coverage of the finished surface, by zone of distance from the boundary, for every built-in strategy.
 
-For each job (the built-in examples and the test jobs of ``tests/test_coverage.py``: a plane and a
-cylinder) and each path strategy, runs every stage with verification and prints, per cell:
+For each job (the built-in examples, the test jobs of ``tests/test_coverage.py``: a plane and a
+cylinder, and the plates with one island of ``tests/test_coverage_holes.py``) and each path strategy, runs every stage with verification and prints, per cell:
 
 * the verdict (``pass`` / ``fail: reasons``);
 * per zone (``edge`` < 0.5 mm from a boundary: reported, not judged; ``band`` up to one cutter
@@ -9,7 +9,9 @@ cylinder) and each path strategy, runs every stage with verification and prints,
 * the judged (band + inner) max scallop over h, and the holes' machined samples;
 * the CL feed length (what the machine travels) and the CC length, and the machining time.
 
-Run: ``python benchmarks/coverage.py [--jobs unimodal,pocket,blade,plane,cylinder]
+* what the boundary costs: the contour passes (count, CC length) and the spurs.
+
+Run: ``python benchmarks/coverage.py [--jobs unimodal,pocket,blade,plane,cylinder,plate-round,plate-sharp]
 [--strategies zigzag,csfc,...]`` (the examples take about a minute each per strategy on 2 cores).
 Prints one JSON object; the goal is 0 uncut and <= 1.1 h in the band and the inner zone everywhere.
 """
@@ -29,9 +31,17 @@ from csfc_core.drivers.pipeline import run_job
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from test_coverage import CASES, _job_text  # noqa: E402  (the tests' own jobs)
+from test_coverage_holes import ISLANDS, PLANE  # noqa: E402
 
 STRATEGIES = ["zigzag", "spiral", "hilbert", "adaptive-sfc", "csfc"]
 TEST_JOBS = {"plane": "plane-zigzag", "cylinder": "cylinder-zigzag"}
+#: A 24 mm plate with one island (tests/test_coverage_holes.py), flat end r = 3 mm.
+PLATES = {"plate-round": "round", "plate-sharp": "sharp"}
+
+
+def _plate(island: str, cutter: str = "flat") -> str:
+    hole = "[" + ", ".join(f"[{u:.5f}, {v:.5f}]" for u, v in ISLANDS[island]) + "]"
+    return PLANE.format(hole=hole, cutter=cutter, strategy="zigzag")
 
 
 def job_texts(registry, names: list[str]) -> dict[str, str]:
@@ -41,8 +51,11 @@ def job_texts(registry, names: list[str]) -> dict[str, str]:
             texts[name] = registry.load("example", name).text
         elif name in TEST_JOBS:
             texts[name] = _job_text(*CASES[TEST_JOBS[name]])
+        elif name in PLATES:
+            texts[name] = _plate(PLATES[name])
         else:
-            raise SystemExit(f"unknown job {name!r}: examples {registry.names('example')} or {sorted(TEST_JOBS)}")
+            known = sorted(TEST_JOBS) + sorted(PLATES)
+            raise SystemExit(f"unknown job {name!r}: examples {registry.names('example')} or {known}")
     return texts
 
 
@@ -69,6 +82,10 @@ def cell(registry, name: str, text: str, strategy: str) -> dict:
         "holes_machined_samples": v.get("holes", {}).get("machined_samples", 0),
         "cl_feed_length_mm": report["cl_path"]["cutting_length_mm"],
         "cc_length_mm": report["path"]["cutting_length_mm"],
+        # What finishing up to the boundary costs: the contour passes' CC length, and the spurs.
+        "contour_passes": report["path"].get("contour_passes", 0),
+        "contour_cc_length_mm": report["path"].get("contour_length_mm", 0.0),
+        "spurs": report["path"].get("spurs", 0),
         "machining_time_s": report["machining_time"]["total_s"],
         "wall_s": round(time.perf_counter() - clock, 2),
     }
@@ -76,7 +93,7 @@ def cell(registry, name: str, text: str, strategy: str) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--jobs", default="unimodal,pocket,blade,plane,cylinder")
+    parser.add_argument("--jobs", default="unimodal,pocket,blade,plane,cylinder,plate-round,plate-sharp")
     parser.add_argument("--strategies", default=",".join(STRATEGIES))
     args = parser.parse_args()
     registry = default_registry()
