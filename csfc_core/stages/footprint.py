@@ -16,7 +16,7 @@ The tool is the torus family of every built-in cutter (a disc of radius
 ``(0, r)``, bull ``(R - rc, rc)``), posed by the cutter model on a local
 surface that rises towards the tool as fast as its largest concave curvature
 allows in every direction (``z = k+ d^2 / 2``), the worst case over the feed
-directions. The lower half of the tool is sampled (1 degree around the axis)
+directions. The lower half of the tool is sampled (every 2 degrees round the axis)
 and the sample spacing is added to the result, so the reach is an upper
 bound.
 
@@ -34,7 +34,7 @@ sqrt(2 r a) = 4.15 mm (plus the sampling margin):
 A ball end r = 3 mm on a plane: sqrt(2 r h - h^2) = 0.55 mm, plus the margin:
 
 >>> round(float(footprint_reach(0.0, 3.0, 0.0, 0.0, 0.0, 0.05)), 2)
-0.61
+0.64
 """
 
 from __future__ import annotations
@@ -44,9 +44,9 @@ from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
-_PHI = np.radians(np.arange(360.0))  # around the tool axis
+_PHI = np.radians(np.arange(0.0, 360.0, 2.0))  # around the tool axis
 _RADIAL = 48  # samples across the disc and down the corner
-_CHUNK = 256  # poses per batch (360 x 96 tool points each)
+_CHUNK = 256  # poses per batch (180 x 96 tool points each)
 
 
 def _tool_points(ring: float, corner: float) -> tuple[FloatArray, FloatArray]:

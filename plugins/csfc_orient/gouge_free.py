@@ -105,14 +105,6 @@ def _angle(a: FloatArray, b: FloatArray) -> FloatArray:
     return np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0))
 
 
-#: Share of the gouge tolerance the check allows a pose. The check measures the tool's bottom at
-#: 60 directions round the axis against the surface near sampled points; the verifier, which
-#: judges the run, measures the motion continuously and finds a few per cent more (2.54 against
-#: 2.5 micrometres on the ``pocket`` example, where the flat end's far rim grazes a concave
-#: stretch at the gouge-free lead). Half the tolerance leaves room for that.
-GOUGE_CHECK_SHARE = 0.5
-
-
 class Orienter:
     """Orients CC points of one job: ``pose(uv, feed)`` -> :class:`~csfc_core.contracts.model.Poses`.
 
@@ -133,8 +125,6 @@ class Orienter:
         self.retilted = 0
         self._tree = None
         self.checks_gouges = options.gouge_check
-        #: Depth above which a pose is re-tilted (mm): a share of the job's gouge tolerance.
-        self.gouge_limit = GOUGE_CHECK_SHARE * options.gouge_tolerance_mm
         self._keep_out = _keep_out_points(surface, region)
         if options.gouge_check:
             self._samples, self._uv, self._box = _surface_samples(surface, region, spacing=min(cutter.cutter.radius / 4.0, 1.0))
@@ -161,7 +151,7 @@ class Orienter:
         if self._tree is None or len(uv) == 0:
             return out
         opts = self.options
-        bad = np.flatnonzero(self.gouge_depth(out.tips, out.axes) > self.gouge_limit)
+        bad = np.flatnonzero(self.gouge_depth(out.tips, out.axes) > opts.gouge_tolerance_mm)
         self.retilted += len(bad)
         extra = np.zeros(len(uv))
         step, limit = np.radians(opts.retilt_step_deg), np.radians(opts.max_lead_deg)
@@ -178,7 +168,7 @@ class Orienter:
                 )
             extra[bad] += step
             out.assign(bad, self._raw_pose(uv[bad], feed[bad], extra_lead=extra[bad]))
-            bad = bad[self.gouge_depth(out.tips[bad], out.axes[bad]) > self.gouge_limit]
+            bad = bad[self.gouge_depth(out.tips[bad], out.axes[bad]) > opts.gouge_tolerance_mm]
         return out
 
     def may_turn_on_the_spot(self, uv: FloatArray, points: FloatArray) -> NDArray[np.bool_]:
@@ -370,7 +360,7 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
         if orienter.checks_gouges:
             mid = _mid_depths(orienter, T, A, k[feed_seg] - 1, mid)
             gouging = np.zeros(len(path) - 1, bool)
-            gouging[feed_seg] = mid[feed_seg] > orienter.gouge_limit
+            gouging[feed_seg] = mid[feed_seg] > orienter.options.gouge_tolerance_mm
             splits = np.where(gouging, np.maximum(splits, 2), splits)
         splits = np.maximum(splits, 1)
         if np.all(splits <= 1) or level == passes:

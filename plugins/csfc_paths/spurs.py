@@ -13,12 +13,15 @@ that wherever no track passes within half a cell:
 * the outer corner of a turn with no track outside it (the strip's corner is
   ``w / sqrt(2)`` from the corner point).
 
-Such a point gets a *spur*: from the CC point of the path nearest to it, the
-path runs straight towards it and back, far enough that the point lies
+Each local maximum of the distance to the path farther than ``w/2`` gets a
+*spur*: from the CC point of the path nearest to it,
+the path runs straight towards it and back, far enough that the point lies
 within 0.9 ``w/2`` of the spur's end. The test points sample the zone of the
-pattern every eighth of the narrowest strip; distances are measured in space
+pattern every eighth of the narrowest strip (sharpened between them); distances are measured in space
 to the path densified to a quarter of the local half width. Two rounds
-are made (a spur can leave a neighbour short). A flat end turns about its
+are made (a spur can leave a neighbour short). Gaps wider than
+:data:`MAX_GAP` half widths are left alone: they mean a grid too coarse for
+the strip, and the verdict should say so. A flat end turns about its
 contact point at such corners and sweeps them with a footprint that reaches
 far more than ``w/2``: it gets no spur.
 """
@@ -30,6 +33,7 @@ from typing import Sequence
 import numpy as np
 import shapely
 from numpy.typing import NDArray
+from scipy.ndimage import maximum_filter
 from scipy.spatial import cKDTree
 
 from csfc_core.contracts.interfaces import PathRequest
@@ -38,19 +42,22 @@ FloatArray = NDArray[np.float64]
 
 #: Spurs only where the footprint reaches no farther than this many strip half widths.
 DISC_LIKE = 1.5
+#: Local maxima of the distance beyond this many half widths are sharpened (:func:`_sharpened`).
+SHARPEN_FROM = 0.85
+#: Largest gap (in half widths from the path) that a spur mends.
+MAX_GAP = 1.6
 #: A spur brings its point within this fraction of the half width.
 REACH_FRACTION = 0.9
-#: Test points farther than this many half widths from the path are sharpened (:func:`_sharpened`).
-SHARPEN_FROM = 0.85
 #: Most test points (the spacing grows beyond).
 MAX_TEST_POINTS = 200_000
 #: Rounds of finding points and adding spurs.
 ROUNDS = 2
 
 
-def _test_points(request: PathRequest, zone, spacing: float) -> tuple[FloatArray, FloatArray]:
+def _test_points(request: PathRequest, zone, spacing: float) -> tuple[FloatArray, NDArray[np.int64], FloatArray]:
     """Points of the region (and ``zone``) about ``spacing`` mm apart on the surface
-    (at most :data:`MAX_TEST_POINTS`; coarser beyond), and the (u, v) steps between them."""
+    (at most :data:`MAX_TEST_POINTS`; coarser beyond): their (u, v), their (i, j) on the
+    sampling grid, and the (u, v) steps between them."""
     region, surface = request.region, request.surface
     u0, v0, u1, v1 = region.bounds
     U, V = request.grid.U, request.grid.V
@@ -61,14 +68,22 @@ def _test_points(request: PathRequest, zone, spacing: float) -> tuple[FloatArray
     nu, nv = max(int(np.ceil(su / spacing)), 2), max(int(np.ceil(sv / spacing)), 2)
     uu, vv = np.meshgrid(np.linspace(u0, u1, nu + 1), np.linspace(v0, v1, nv + 1), indexing="ij")
     uv = np.column_stack([uu.ravel(), vv.ravel()])
-    return _inside(request, zone, uv), np.array([(u1 - u0) / nu, (v1 - v0) / nv])
-
-
-def _inside(request: PathRequest, zone, uv: FloatArray) -> FloatArray:
+    ij = np.argwhere(np.ones(uu.shape, bool))
     inside = request.region.contains(uv[:, 0], uv[:, 1])
     if zone is not None:
         inside &= shapely.intersects_xy(zone, uv[:, 0], uv[:, 1])
-    return uv[inside]
+    return uv[inside], ij[inside], np.array([(u1 - u0) / nu, (v1 - v0) / nv])
+
+
+def _local_maxima(ij: NDArray[np.int64], ratio: FloatArray, least: float) -> NDArray[np.int64]:
+    """Test points where ``ratio`` (distance over half width) is at least ``least`` and no
+    smaller than at any of the 8 neighbours on the sampling grid: indices."""
+    shape = tuple(ij.max(axis=0) + 1)
+    image = np.full(shape, -np.inf)
+    image[ij[:, 0], ij[:, 1]] = ratio
+    peak = maximum_filter(image, size=3, mode="constant", cval=-np.inf)
+    at = image[ij[:, 0], ij[:, 1]]
+    return np.flatnonzero((at >= least) & (at >= peak[ij[:, 0], ij[:, 1]]))
 
 
 def _sharpened(request: PathRequest, zone, tree: cKDTree, uv: FloatArray, step: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -85,6 +100,32 @@ def _sharpened(request: PathRequest, zone, tree: cKDTree, uv: FloatArray, step: 
         better = ok & (d > best_d)
         best_uv[better], best_d[better] = cand[better], d[better]
     return best_uv, best_d
+
+
+def _active_nodes(active: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Nodes (n + 1, m + 1) that are a corner of an active cell."""
+    out = np.zeros((active.shape[0] + 1, active.shape[1] + 1), bool)
+    for di in (0, 1):
+        for dj in (0, 1):
+            out[di : di + active.shape[0], dj : dj + active.shape[1]] |= active
+    return out
+
+
+def _half_width(strip, uv: FloatArray) -> FloatArray:
+    """Half the narrower of the strip widths for feeds along u and along v (mm)."""
+    return 0.5 * np.minimum(
+        np.asarray(strip.width_uv(uv[:, 0], uv[:, 1], 1.0, 0.0), float),
+        np.asarray(strip.width_uv(uv[:, 0], uv[:, 1], 0.0, 1.0), float),
+    )
+
+
+def _disc_like(strip, uv: FloatArray) -> tuple[NDArray[np.bool_], FloatArray]:
+    """Where the footprint is a disc about the contact point (reach within
+    :data:`DISC_LIKE` half widths), and the half widths."""
+    half = _half_width(strip, uv)
+    reach = np.asarray(strip.footprint_reach(uv[:, 0], uv[:, 1]), float)
+    ok = np.isfinite(half) & (half > 0)
+    return ok & ~(np.isfinite(reach) & (reach > DISC_LIKE * half)), half
 
 
 def _dense_points(request: PathRequest, chains: Sequence[tuple], step: float) -> tuple[FloatArray, FloatArray]:
@@ -120,37 +161,40 @@ def add_spurs(request: PathRequest, chains: Sequence[tuple], zone=None) -> tuple
         return chains, 0
     strip, surface = request.strip, request.surface
     g = request.grid
-    w_grid = np.asarray(strip.width_uv(g.U.ravel(), g.V.ravel(), 1.0, 0.0), float)
-    w_grid = w_grid[np.isfinite(w_grid) & (w_grid > 0)]
-    if w_grid.size == 0:
+    nodes = g.nodes()[_active_nodes(g.active)]
+    disc_nodes, half_nodes = _disc_like(strip, nodes)
+    if not disc_nodes.any():  # a flat end everywhere: turning on the spot sweeps such points
         return chains, 0
-    uv_t, step = _test_points(request, zone, 0.125 * float(w_grid.min()))
+    uv_t, ij, step = _test_points(request, zone, 0.25 * float(half_nodes[np.isfinite(half_nodes)].min()))
     if len(uv_t) == 0:
         return chains, 0
-    half = 0.5 * np.minimum(
-        np.asarray(strip.width_uv(uv_t[:, 0], uv_t[:, 1], 1.0, 0.0), float),
-        np.asarray(strip.width_uv(uv_t[:, 0], uv_t[:, 1], 0.0, 1.0), float),
-    )
-    reach = np.asarray(strip.footprint_reach(uv_t[:, 0], uv_t[:, 1]), float)
-    disc = np.isfinite(half) & (half > 0) & ~(np.isfinite(reach) & (reach > DISC_LIKE * half))
-    if not disc.any():
-        return chains, 0
-    uv_t, half = uv_t[disc], half[disc]
+    if disc_nodes.all():
+        half = _half_width(strip, uv_t)
+        keep = np.isfinite(half) & (half > 0)
+    else:
+        keep, half = _disc_like(strip, uv_t)
+    uv_t, ij, half = uv_t[keep], ij[keep], half[keep]
+    P_t = surface.point(uv_t[:, 0], uv_t[:, 1])
     total = 0
     for _ in range(ROUNDS):
         dense, owner = _dense_points(request, chains, 0.25 * float(half.min()))
         tree = cKDTree(dense)
-        dist, _ = tree.query(surface.point(uv_t[:, 0], uv_t[:, 1]))
-        near = np.flatnonzero(dist > SHARPEN_FROM * half)
-        uv_q, _ = _sharpened(request, zone, tree, uv_t[near], step)
+        dist, _ = tree.query(P_t)
+        # Spurs aim at the local maxima of the distance (sharpened between samples) that lie
+        # beyond w/2 but within MAX_GAP half widths: a gap at a node or a corner. Farther means a
+        # grid too coarse for the strip (a band between tracks), which the verdict reports.
+        targets = _local_maxima(ij, dist / half, SHARPEN_FROM)
+        if len(targets) == 0:
+            break
+        uv_q, _ = _sharpened(request, zone, tree, uv_t[targets], step)
         Q = surface.point(uv_q[:, 0], uv_q[:, 1])
-        dist, idx = tree.query(Q)
-        half_q = half[near]
-        far = np.flatnonzero(dist > half_q)
+        dist_q, idx = tree.query(Q)
+        half_q = half[targets]
+        far = np.flatnonzero((dist_q > half_q) & (dist_q <= MAX_GAP * half_q))
         if len(far) == 0:
             break
         spurs: dict[tuple[int, int], list[FloatArray]] = {}
-        for q in far[np.argsort(-dist[far])]:
+        for q in far[np.argsort(-dist_q[far])]:
             k, p = (int(x) for x in owner[idx[q]])
             uv_c = chains[k][0][p]
             S_c = surface.point(np.array([uv_c[0]]), np.array([uv_c[1]]))[0]
