@@ -263,7 +263,7 @@ def test_unreachable_pose_names_point_and_limit():
 def test_travel_limit_names_point_and_axis():
     kin = builtin_kinematics("xyzac-trt")
     tips = np.array([[0.0, 0.0, 0.0], [1500.0, 0.0, 0.0]])
-    with pytest.raises(InputError, match=r"point 1: X = 1500.000 mm is outside the X travel \[-1000, 1000\] mm"):
+    with pytest.raises(InputError, match=r"point 1: X = 1500.000 mm is outside the X travel \[-400, 400\] mm"):
         kin.inverse(tips, np.array([[0.0, 0.0, 1.0]] * 2))
 
 
@@ -310,6 +310,19 @@ def test_every_builtin_machine_file_loads_and_matches_its_chain():
     assert section_default("machine", "model") in BUILTIN_MACHINES  # the job's default machine is built in
 
 
+#: Travel, velocity and acceleration of every axis: required in every machine file.
+AXIS_LIMITS = {
+    "travel": {"X": [-500.0, 500.0], "Y": [-400.0, 400.0], "Z": [-400.0, 300.0]},
+    "velocity": {"X": 20000.0, "Y": 20000.0, "Z": 15000.0, "A": 5400.0, "C": 9000.0},
+    "acceleration": {"X": 3000.0, "Y": 3000.0, "Z": 2500.0, "A": 1800.0, "C": 3600.0},
+}
+LIMITS_TOML = (
+    '[travel]\nX = [-500.0, 500.0]\nY = [-400.0, 400.0]\nZ = [-400.0, 300.0]\n'
+    '[velocity]\nX = 20000.0\nY = 20000.0\nZ = 15000.0\nB = 5400.0\nC = 9000.0\n'
+    '[acceleration]\nX = 3000.0\nY = 3000.0\nZ = 2500.0\nB = 1800.0\nC = 3600.0\n'
+)
+
+
 @pytest.mark.parametrize(
     "change, message",
     [
@@ -318,11 +331,17 @@ def test_every_builtin_machine_file_loads_and_matches_its_chain():
         ({"rotary": [{"letter": "B", "about": "Y"}, {"letter": "C", "about": "Z"}]}, "rotary[0].letter: chain xyzac-trt has"),
         ({"rotary": [{"letter": "A", "about": "X", "limits": [5, -5]}, {"letter": "C", "about": "Z"}]}, "rotary[0].limits"),
         ({"offsets": {"dq": 1.0}}, "offsets.dq: unknown key"),
-        ({"travel": {"X": [1.0, -1.0]}}, "travel.X"),
+        ({"travel": {"X": [1.0, -1.0], "Y": [-1.0, 1.0], "Z": [-1.0, 1.0]}}, "travel.X"),
+        ({"travel": {"X": [-1.0, 1.0], "Y": [-1.0, 1.0]}}, "travel.Z: is required"),
+        ({"velocity": {"X": 1.0, "Y": 1.0, "Z": 1.0, "A": 1.0}}, "velocity.C: is required"),
+        ({"velocity": {**AXIS_LIMITS["velocity"], "B": 1.0}}, "velocity.B: unknown key"),
+        ({"acceleration": {**AXIS_LIMITS["acceleration"], "X": 0.0}}, "acceleration.X: must be > 0"),
+        ({"rotary": [{"letter": "A", "about": "X"}, {"letter": "C", "about": "Z", "turns": 0}]}, "rotary[1].turns"),
     ],
 )
 def test_machine_file_errors_name_the_key(change, message):
-    raw = {"name": "m", "chain": "xyzac-trt", "rotary": [{"letter": "A", "about": "X"}, {"letter": "C", "about": "Z"}]}
+    raw = {"name": "m", "chain": "xyzac-trt", "rotary": [{"letter": "A", "about": "X"}, {"letter": "C", "about": "Z"}],
+           **AXIS_LIMITS}
     raw.update(change)
     with pytest.raises(InputError) as info:
         machine_from_table(raw, source="my.toml")
@@ -335,6 +354,7 @@ def test_job_selects_builtin_and_file_machines(tmp_path):
     (tmp_path / "mine.toml").write_text(
         'name = "mine"\nchain = "xyzbc-trt"\ntcp = true\n'
         '[[rotary]]\nletter = "B"\nabout = "Y"\nlimits = [-30.0, 120.0]\n[[rotary]]\nletter = "C"\nabout = "Z"\n'
+        + LIMITS_TOML
     )
     base = BASE_JOB
     job = load_job_text(base + '[machine]\nmodel = "file"\nfile = "mine.toml"\ntcp = false\n', source="job.toml",

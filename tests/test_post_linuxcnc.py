@@ -13,8 +13,9 @@ from csfc_core.contracts.model import MoveKind
 from csfc_machines.plugin import BUILTIN_MACHINES, builtin_kinematics
 from csfc_post.gcode import FanucPost, LinuxcncPost
 
-#: Motion blocks around the path: retract + position above pose 0 before it, retract after it.
-PROLOGUE_MOVES, EPILOGUE_MOVES = 2, 1
+#: Motion blocks around the path: retract + position above pose 0 before it; after it the retract
+#: and the return home (Z, then X Y, then the rotary axes).
+PROLOGUE_MOVES, EPILOGUE_MOVES = 2, 4
 
 CASES = [(name, tcp) for name in sorted(BUILTIN_MACHINES) for tcp in (False, True)]
 
@@ -88,23 +89,73 @@ def test_linuxcnc_program_runs_in_rs274_and_reads_back(tmp_path, name, tcp):
     check = (path.kinds != MoveKind.RAPID) & (d_xyz > 0.05) & (d_tip > 0.05)
     assert check.sum() >= 5
     minutes = d_xyz[check] / rates[check]  # rs274 turns G93 F into XYZ units/min
-    np.testing.assert_allclose(d_tip[check] / minutes, feed[check], rtol=2e-3)
+    tip_speed = d_tip[check] / minutes
+    # Every move runs at the feed unless an axis would exceed its speed: then that axis runs at its limit.
+    velocity = np.array([kin.machine.velocity[a] for a in ("X", "Y", "Z", *letters)])
+    joint_steps = np.abs(np.column_stack([values[:, :3] - prev[:, :3], values[:, cols] - prev[:, cols]]))[check]
+    if tcp:  # part coordinates are programmed: the machine's joints come from the kinematics
+        joints = kin.inverse(path.tips, path.axes)
+        joint_steps = np.abs(np.diff(np.vstack([joints[:1], joints]), axis=0))[check]
+    axis_load = (joint_steps / minutes[:, None] / velocity).max(axis=1)
+    at_feed = np.isclose(tip_speed, feed[check], rtol=2e-3)
+    at_limit = np.isclose(axis_load, 1.0, rtol=2e-3)
+    assert np.all(tip_speed <= feed[check] * (1 + 2e-3)) and np.all(at_feed | at_limit)
+    assert np.all(axis_load <= 1.0 + 2e-3)
 
 
 def test_program_layout_and_safe_blocks():
     kin = builtin_kinematics("xyzac-trt")
     text = LinuxcncPost().write(sample_request(kin)).decode()
     lines = text.splitlines()
-    first_motion = next(i for i, l in enumerate(lines) if l.startswith(("G0", "G1")) and "Z" in l)
-    setup = "\n".join(lines[:first_motion])
-    for word in ("G17 G21 G40 G49 G80 G90 G94", "T3 M6", "G43 H3", "S12000 M3"):
+    first_motion = next(i for i, l in enumerate(lines) if l.startswith(("G0 X", "G1 ")))
+    setup = lines[:first_motion]
+    for word in ("G17 G21 G40 G49 G80 G90 G94", "G54", "T3 M6", "G43 H3", "G64 P0.00500", "S12000 M3", "M8"):
         assert word in setup
-    assert lines[-4:] == [lines[-4], "G94", "M5", "M2"] and lines[-4].startswith("G0 Z")
-    safe = float(lines[-4][4:])
+    # Spindle and coolant come on before the first move towards the part, after the tool change.
+    assert setup.index("T3 M6") < setup.index("S12000 M3") < setup.index("M8")
     joints = kin.inverse(sample_toolpath().tips, sample_toolpath().axes)
-    assert safe == pytest.approx(joints[:, 2].max() + 10.0, abs=1e-4)
+    safe = joints[:, 2].max() + 5.0  # the request's clearance: 5 mm above the highest joint Z
+    assert lines[-8:] == [f"Z{safe:.4f}", "G94", "M9", "M5", "G53 G0 Z0", "G53 G0 X0 Y0", "G53 G0 A0 C0", "M2"]
     assert "G20" not in text and "B" not in "".join(l for l in lines if not l.startswith("("))
     assert "(csfc program 1234: sample)" in lines[0]
+
+
+@pytest.mark.parametrize(
+    "options, present, absent",
+    [
+        ({"work_offset": "G56"}, ["G56"], ["G54"]),
+        ({"coolant": "mist"}, ["M7", "M9"], ["M8"]),
+        ({"coolant": "off"}, [], ["M7", "M8", "M9"]),
+        ({"smoothing_tolerance": 0.02}, ["G64 P0.02000"], []),
+    ],
+)
+def test_program_options(tmp_path, options, present, absent):
+    kin = builtin_kinematics("xyzac-trt")
+    lines = LinuxcncPost().write(sample_request(kin, **options)).decode().splitlines()
+    assert all(word in lines for word in present) and not any(word in lines for word in absent)
+    run_rs274(tmp_path, "\n".join(lines).encode() + b"\n")
+
+
+def test_inch_program_is_the_same_motion(tmp_path):
+    """G20: lengths in inches (angles stay degrees), the same canonical motion as the mm program."""
+    kin = builtin_kinematics("xyzac-trt")
+    mm = LinuxcncPost().write(sample_request(kin))
+    inch = LinuxcncPost().write(sample_request(kin, units="inch"))
+    assert b"G20" in inch and b"G21" not in inch and b"G64 P0.00020" in inch
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    canon_mm = parse_canon(run_rs274(tmp_path / "a", mm))
+    canon_in = parse_canon(run_rs274(tmp_path / "b", inch))
+    assert len(canon_mm) == len(canon_in)
+    a = np.array([v for _, v, _ in canon_mm])
+    b = np.array([v for _, v, _ in canon_in])
+    moved = np.any(np.abs(a) > 0, axis=1)
+    np.testing.assert_allclose(b[moved][:, :3] * 25.4, a[moved][:, :3], atol=2e-3)  # canon: program units
+    np.testing.assert_allclose(b[:, 3:], a[:, 3:], atol=1e-4)
+    # G93 F is unit-free: the same move times.
+    feeds_in = [m.feed for m in parse_gcode(inch.decode()) if m.feed is not None]
+    feeds_mm = [m.feed for m in parse_gcode(mm.decode()) if m.feed is not None]
+    assert feeds_in == pytest.approx(feeds_mm, rel=1e-3)
 
 
 @pytest.mark.parametrize("tcp", [False, True])
@@ -116,7 +167,8 @@ def test_fanuc_uses_g43_4_only_with_tcp(tcp):
     assert lines[0] == "%" and lines[-1] == "%" and lines[1].startswith("O1234 (SAMPLE)")
     assert ("G43.4 H3" in text) is tcp and ("G43 H3" in text) is (not tcp)
     assert ("G93" in text) is (not tcp)
-    assert lines[-5:-1] == ["G94", "G49", "M5", "M30"] if not tcp else lines[-4:-1] == ["G49", "M5", "M30"]
+    end = ["M9", "M5", "G91 G28 Z0", "G28 X0 Y0", "G28 B0 C0", "G90", "G49", "M30"]
+    assert lines[-10:-1] == ["G94", *end] if not tcp else lines[-9:-1] == end
     moves = parse_gcode(text)[PROLOGUE_MOVES : PROLOGUE_MOVES + len(path)]
     xyz = np.array([m.vector(("X", "Y", "Z")) for m in moves])
     ang = np.array([m.vector(kin.letters) for m in moves])

@@ -278,6 +278,9 @@ class PostRequest:
     kinematics: Kinematics | None
     post: dict[str, Any]
     job_name: str = "csfc"
+    #: The job's clearance (mm, ``[path] safe_height``): the program starts and ends this far
+    #: above the highest point the tool reaches.
+    safe_height: float = 5.0
 
 
 class Postprocessor(Plugin):

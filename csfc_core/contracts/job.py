@@ -250,7 +250,35 @@ CORE_SECTIONS: dict[str, Section] = {
                         ge=0,
                     ),
                     Option("spindle", NUMBER, "Spindle speed.", 12000.0, unit="rpm", gt=0),
-                    Option("safe_height", NUMBER, "Clearance above the highest point of the part.", 10.0, unit="mm", gt=0),
+                    Option("units", STRING, "Length unit of the programs: `mm` (G21) or `inch` (G20).", "mm",
+                           choices=["mm", "inch"]),
+                    Option("work_offset", STRING, "Work offset (fixture) the programs select: G54 ... G59 "
+                           "(Heidenhain: preset 1 ... 6 by `CYCL DEF 247`).", "G54",
+                           choices=[f"G{n}" for n in range(54, 60)]),
+                    Option("coolant", STRING, "Coolant: `flood` (M8), `mist` (M7) or `off`.", "flood",
+                           choices=["flood", "mist", "off"]),
+                    Option(
+                        "smoothing_tolerance",
+                        NUMBER,
+                        "Path tolerance of the controller's smoothing mode (LinuxCNC `G64 P`, Heidenhain "
+                        "`CYCL DEF 32`, Sinumerik `CYCLE832`, Fanuc `G05.1 Q1` when `fanuc_smoothing` is on); "
+                        "default: the chord tolerance.",
+                        unit="mm",
+                        gt=0,
+                    ),
+                    Option("fanuc_smoothing", BOOLEAN, "Fanuc: AI contour control `G05.1 Q1` (off: G64 only).", False),
+                    Option(
+                        "approach",
+                        STRING,
+                        "How the tool reaches each cut from the rapid plane: rapid down to `approach_height` "
+                        "above the entry, then a `ramp` (straight, at `ramp_angle`, along the cut's direction), "
+                        "a tangent quarter `arc`, or a straight `plunge`, at the plunge feed.",
+                        "ramp",
+                        choices=["ramp", "arc", "plunge"],
+                    ),
+                    Option("approach_height", NUMBER, "Height above the entry point where the approach starts.",
+                           2.0, unit="mm", gt=0),
+                    Option("ramp_angle", NUMBER, "Descent angle of a ramp approach.", 30.0, unit="deg", gt=0, le=90),
                     Option("tool_number", INTEGER, "Tool number for the tool change.", 1, ge=0),
                     Option("program_number", INTEGER, "Program number (Fanuc O-word, Heidenhain name).", 1000, ge=0),
                 ]
@@ -436,6 +464,7 @@ def validate_job(raw: dict[str, Any], *, source: str, base_dir: Path, registry: 
             raise InputError(f"unknown section{hint}", source=source, field=key)
         if not isinstance(value, dict):
             raise InputError(f"must be a table ([{key}]), got {type(value).__name__}", source=source, field=key)
+    _refuse_removed_keys(raw, source)
     sections: dict[str, dict[str, Any]] = {}
     for section in CORE_SECTIONS.values():
         table = raw.get(section.name)
@@ -448,6 +477,19 @@ def validate_job(raw: dict[str, Any], *, source: str, base_dir: Path, registry: 
     output = sections["output"]
     job_name = output["name"] or name
     return Job(source=source, base_dir=base_dir, name=job_name, sections=sections, raw=raw)
+
+
+#: Keys removed from the job file: (section, key) -> what to write instead.
+REMOVED_KEYS = {
+    ("post", "safe_height"): "removed: the one clearance is `[path] safe_height` (the rapid plane between "
+    "path pieces and the start and end of every program)",
+}
+
+
+def _refuse_removed_keys(raw: dict[str, Any], source: str) -> None:
+    for (section, key), why in REMOVED_KEYS.items():
+        if isinstance(raw.get(section), dict) and key in raw[section]:
+            raise InputError(why, source=source, field=f"{section}.{key}")
 
 
 def _check_formats(formats: list[str], registry: Registry, source: str) -> None:

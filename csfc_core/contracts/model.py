@@ -241,6 +241,10 @@ class Machine:
     ``chain`` names the kinematic chain understood by the machine plugin
     (e.g. ``"xyzac-trt"``); ``pivot`` and ``offsets`` are its parameters in
     mm. ``tcp`` is True when the controller runs tool-centre-point control.
+    ``velocity`` and ``acceleration`` are the axis limits by letter (``X``,
+    ``Y``, ``Z`` and the rotary letters): mm/min and mm/s^2 for linear axes,
+    deg/min and deg/s^2 for rotary ones; an axis without an entry is not
+    limited.
     """
 
     name: str
@@ -251,6 +255,8 @@ class Machine:
     offsets_mm: dict[str, float] = field(default_factory=dict)
     tcp: bool = False
     description: str = ""
+    velocity: dict[str, float] = field(default_factory=dict)
+    acceleration: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass

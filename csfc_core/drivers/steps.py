@@ -279,7 +279,9 @@ def _describe_cl_path(state: RunState) -> None:
         max_axis_step_deg=float(steps[feed].max(initial=0.0)),
     )
     state.report["cl_path"] = path.metrics()
-    state.report["machining_time"] = machining_time(path, state.job["post"])
+    kin = state.kinematics
+    joints = state.joints if kin is not None and state.joints is not None and len(state.joints) == len(path) else None
+    state.report["machining_time"] = machining_time(path, state.job["post"], joints, None if kin is None else kin.machine)
 
 
 def _stats(x: np.ndarray) -> dict[str, float]:
@@ -288,12 +290,31 @@ def _stats(x: np.ndarray) -> dict[str, float]:
     return {"min": float(x.min()), "mean": float(x.mean()), "max": float(x.max())}
 
 
+def clearance(job: Job) -> float:
+    """The job's one clearance (mm): ``[path] safe_height`` (the path plugin's option and default), or
+    5 mm for a path plugin that declares none."""
+    value = job["path"].get("safe_height")
+    return float(value) if value is not None else DEFAULT_CLEARANCE
+
+
+#: Clearance (mm) of a job whose path plugin has no ``safe_height`` option.
+DEFAULT_CLEARANCE = 5.0
+
+
+def post_request(job: Job, path: Toolpath, cutter, kinematics: Kinematics | None) -> PostRequest:
+    """The postprocessors' request: ``[post]`` with the smoothing tolerance defaulted to the chord
+    tolerance, and the job's clearance."""
+    post = dict(job["post"])
+    if post.get("smoothing_tolerance") is None:
+        post["smoothing_tolerance"] = job.chord_tolerance
+    return PostRequest(toolpath=path, cutter=cutter, kinematics=kinematics, post=post, job_name=job.name,
+                       safe_height=clearance(job))
+
+
 def post_stage(state: RunState) -> None:
     """``toolpath.cl`` (APT CLDATA, always) and one program per ``[post] formats`` entry."""
     job = state.job
-    request = PostRequest(
-        toolpath=state.path, cutter=state.cutter.cutter, kinematics=state.kinematics, post=job["post"], job_name=job.name
-    )
+    request = post_request(job, state.path, state.cutter.cutter, state.kinematics)
     formats = ["apt-cl"] + [f for f in job["post"]["formats"] if f != "apt-cl"]
     programs = []
     for name in formats:

@@ -32,6 +32,12 @@ trapezoidal (or triangular) velocity profile between its junction speeds:
     t = (V - v0)/a + (V - v1)/a + (L - (2V^2 - v0^2 - v1^2)/(2a)) / V   if the cruise speed V is reached,
     t = (2 vp - v0 - v1)/a,  vp = sqrt(a L + (v0^2 + v1^2)/2)          otherwise.
 
+With the machine known (from the kinematics stage on), its axis limits
+apply as in the posts (:mod:`csfc_core.stages.axis_limits`): a move's cruise
+speed is at most ``L / max_i(|Δq_i| / v_i)`` and its acceleration at most
+``min_i a_i L / |Δq_i|`` (``[post] acceleration`` stays as the path limit on
+top, like LinuxCNC's ``[TRAJ]`` limits over its joints').
+
 A straight line of length ``L`` from rest to rest thus takes ``L/F + F/a``
 (when ``L >= F^2/a``). Jerk limits, the controller's own look-ahead depth
 and its interpolation cycle are not modelled, so real machines are somewhat
@@ -55,7 +61,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from csfc_core.contracts.job import section_default
-from csfc_core.contracts.model import MoveKind, Toolpath
+from csfc_core.contracts.model import Machine, MoveKind, Toolpath
+from csfc_core.stages.axis_limits import axis_minutes, axis_rates, path_acceleration
 
 FloatArray = NDArray[np.float64]
 
@@ -188,9 +195,9 @@ def segment_times(lengths: FloatArray, v0: FloatArray, v1: FloatArray, cruise: F
 
 
 def _moves(
-    tips: FloatArray, kinds: NDArray[np.integer], axes: FloatArray | None, model: FeedModel
-) -> tuple[FloatArray, FloatArray, NDArray[np.integer], FloatArray]:
-    """(length, vector, kind, axis turn in rad) of each move that moves the tip or turns the axis."""
+    tips: FloatArray, kinds: NDArray[np.integer], axes: FloatArray | None, model: FeedModel, joints: FloatArray | None = None
+) -> tuple[FloatArray, FloatArray, NDArray[np.integer], FloatArray, FloatArray | None]:
+    """(length, vector, kind, axis turn in rad, joint steps) of each move that moves the tip or turns the axis."""
     P = np.asarray(tips, float)
     kinds = np.asarray(kinds)
     keep = np.all(np.isfinite(P), axis=1)
@@ -198,6 +205,7 @@ def _moves(
         A = np.asarray(axes, float)
         keep &= np.all(np.isfinite(A), axis=1)
     P, kinds = P[keep], kinds[keep]
+    steps = None if joints is None else np.diff(np.asarray(joints, float)[keep], axis=0)
     seg = np.diff(P, axis=0)
     L = np.linalg.norm(seg, axis=1)
     seg_kind = kinds[1:]
@@ -208,7 +216,25 @@ def _moves(
         turn = np.arccos(np.clip(np.einsum("ij,ij->i", A[:-1], A[1:]), -1.0, 1.0))
     # Duplicate points carry no motion and no direction: drop them.
     moving = (L > _EPS_LENGTH) | (turn > _EPS_ANGLE)
-    return L[moving], seg[moving], seg_kind[moving], turn[moving]
+    if steps is not None:  # a rotary axis may turn while the tool axis does not (at the singular pose)
+        moving |= np.abs(steps[:, 3:]).max(axis=1, initial=0.0) > np.degrees(_EPS_ANGLE)
+    return L[moving], seg[moving], seg_kind[moving], turn[moving], None if steps is None else steps[moving]
+
+
+def _axis_limited(
+    L: FloatArray, steps: FloatArray, cruise: FloatArray, rotate_only: NDArray[np.bool_], rotation_s: FloatArray,
+    model: FeedModel, machine: Machine,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Cruise speeds, rotation seconds and path accelerations (per move) within the machine's axis
+    limits (:mod:`csfc_core.stages.axis_limits`): no axis faster than its speed, none accelerating
+    faster than its acceleration."""
+    velocity, acceleration = axis_rates(machine)
+    t_axes = axis_minutes(steps, velocity)[0] * 60.0  # s
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cruise = np.where(t_axes > 0, np.minimum(cruise, L / t_axes), cruise)
+    rotation_s = np.where(rotate_only, np.maximum(rotation_s, t_axes), rotation_s)
+    accel = np.minimum(model.acceleration, path_acceleration(steps, L, acceleration))
+    return cruise, rotation_s, accel
 
 
 def _cruise_speeds(
@@ -233,6 +259,8 @@ def estimate(
     kinds: NDArray[np.integer],
     model: FeedModel,
     axes: FloatArray | None = None,
+    joints: FloatArray | None = None,
+    machine: Machine | None = None,
 ) -> dict[str, Any]:
     """Estimated time (s) to run a CL path, total and by kind of move.
 
@@ -246,6 +274,11 @@ def estimate(
         Speed and acceleration limits.
     axes : (n, 3) array, optional
         Unit tool axes; with ``model.rotary_feed`` they bound the speed where the axis turns.
+    joints : (n, 5) array, optional
+        The machine joints of every point (mm, degrees); with ``machine``, no axis moves faster
+        than its speed nor accelerates faster than its acceleration (the limits the posts use).
+    machine : Machine, optional
+        The machine whose ``velocity`` and ``acceleration`` limit the axes.
 
     Returns
     -------
@@ -255,18 +288,23 @@ def estimate(
         feed, no acceleration); ``mean_cutting_feed_mm_min``; and the model's
         parameters.
     """
-    L, seg, seg_kind, turn = _moves(tips, kinds, axes, model)
+    L, seg, seg_kind, turn, steps = _moves(tips, kinds, axes, model, None if machine is None else joints)
     cruise, rotate_only, rotation_s = _cruise_speeds(L, turn, seg_kind, model)
+    accel = np.full(len(L), model.acceleration)
+    if steps is not None:
+        cruise, rotation_s, accel = _axis_limited(L, steps, cruise, rotate_only, rotation_s, model, machine)
+        cruise = np.where(rotate_only, 0.0, cruise)
 
     limits = np.zeros(len(L) + 1)
     if len(L):
         direction = np.divide(seg, L[:, None], out=np.zeros_like(seg), where=L[:, None] > 0)
-        corner = junction_speed(direction[:-1], direction[1:], model.acceleration, model.corner_tolerance)
+        corner_accel = np.minimum(accel[:-1], accel[1:])
+        corner = junction_speed(direction[:-1], direction[1:], corner_accel, model.corner_tolerance)
         limits[1:-1] = np.minimum(np.minimum(cruise[:-1], cruise[1:]), corner)
-    v = plan_speeds(L, limits, model.acceleration)
+    v = plan_speeds(L, limits, accel)
     t = np.where(rotate_only, rotation_s, 0.0)
     move = ~rotate_only
-    t[move] = segment_times(L[move], v[:-1][move], v[1:][move], cruise[move], model.acceleration)
+    t[move] = segment_times(L[move], v[:-1][move], v[1:][move], cruise[move], accel[move])
 
     def by(kind_set: tuple[MoveKind, ...]) -> float:
         return float(t[np.isin(seg_kind, [int(k) for k in kind_set])].sum())
@@ -288,7 +326,12 @@ def estimate(
     }
 
 
-def machining_time(path: Toolpath, post: Mapping[str, Any]) -> dict[str, Any]:
-    """:func:`estimate` for a tool path (its CL tips, else its CC points) and a job's ``[post]``."""
+def machining_time(
+    path: Toolpath, post: Mapping[str, Any], joints: FloatArray | None = None, machine: Machine | None = None
+) -> dict[str, Any]:
+    """:func:`estimate` for a tool path (its CL tips, else its CC points) and a job's ``[post]``;
+    with the machine's joints, within its axis limits."""
     tips = path.tips if path.tips is not None else path.points
-    return estimate(tips, path.kinds, FeedModel.from_post(post), axes=path.axes)
+    out = estimate(tips, path.kinds, FeedModel.from_post(post), axes=path.axes, joints=joints, machine=machine)
+    out["axis_limits"] = "machine" if machine is not None and joints is not None else "none (no machine yet)"
+    return out

@@ -21,11 +21,31 @@ A machine file (see ``machines/*.toml`` for the built-ins)::
     [[rotary]]
     letter = "C"
     about = "Z"
+    turns = 1.0                  # continuous axis: stays within 1 turn of its start
 
     [travel]                     # mm, machine coordinates of the controlled point
     X = [-500.0, 500.0]
+    Y = [-400.0, 400.0]
+    Z = [-400.0, 300.0]
 
-Errors name the file and the key (``my.toml: rotary[0].limits: ...``).
+    [velocity]                   # largest axis speed: mm/min (X, Y, Z), deg/min (rotary)
+    X = 20000.0
+    Y = 20000.0
+    Z = 15000.0
+    A = 5400.0
+    C = 10000.0
+
+    [acceleration]               # largest axis acceleration: mm/s^2 (X, Y, Z), deg/s^2 (rotary)
+    X = 3000.0
+    Y = 3000.0
+    Z = 2500.0
+    A = 1800.0
+    C = 3600.0
+
+``travel``, ``velocity`` and ``acceleration`` are required for every axis of
+the chain (the posts set each move's feed so that no axis exceeds its
+velocity; the machining-time estimate uses both limits). Errors name the
+file and the key (``my.toml: rotary[0].limits: ...``).
 """
 
 from __future__ import annotations
@@ -47,9 +67,11 @@ MACHINES_DIR = Path(__file__).parent / "machines"
 
 @dataclass(frozen=True)
 class TurningAxis(RotaryAxis):
-    """A :class:`RotaryAxis` with its turning sense (+1: as the LinuxCNC trt formulas, -1: reversed)."""
+    """A :class:`RotaryAxis` with its turning sense (+1: as the LinuxCNC trt formulas, -1: reversed)
+    and, for a continuous axis, the turns it may wind from its start (``turns * 360`` degrees)."""
 
     sense: int = 1
+    turns: float = 1.0
 
 
 def _check_limits(table: dict[str, Any]) -> None:
@@ -73,7 +95,9 @@ TOP = Schema(
         Option("pivot", ListOf(NUMBER, length=3), "A point on the primary rotary axis.", [0.0, 0.0, 0.0], unit="mm"),
         Option("offsets", TABLE, "Chain offsets (mm).", {}),
         Option("rotary", ListOf(TABLE, length=2), "The two rotary axes.", REQUIRED),
-        Option("travel", TABLE, "Linear travel limits per axis (mm).", {}),
+        Option("travel", TABLE, "Linear travel limits per axis (mm).", REQUIRED),
+        Option("velocity", TABLE, "Largest speed per axis (mm/min linear, deg/min rotary).", REQUIRED),
+        Option("acceleration", TABLE, "Largest acceleration per axis (mm/s^2 linear, deg/s^2 rotary).", REQUIRED),
         Option("assumption", STRING, "What the model assumes where the machine's chain is not published.", ""),
     ]
 )
@@ -84,11 +108,37 @@ ROTARY = Schema(
         Option("about", STRING, "Machine axis it turns about.", REQUIRED, choices=["X", "Y", "Z"]),
         Option("limits", ListOf(NUMBER, length=2), "Travel limits (none: continuous).", None, unit="deg"),
         Option("sense", INTEGER, "Turning sense, 1 or -1.", 1),
+        Option(
+            "turns",
+            NUMBER,
+            "A continuous axis stays within this many turns of its angle at the program start (windup).",
+            1.0,
+            gt=0,
+        ),
     ],
     check=_check_limits,
 )
 
-TRAVEL = Schema([Option(axis, ListOf(NUMBER, length=2), f"{axis} travel.", None, unit="mm") for axis in "XYZ"])
+TRAVEL = Schema([Option(axis, ListOf(NUMBER, length=2), f"{axis} travel.", REQUIRED, unit="mm") for axis in "XYZ"])
+
+
+def _rate_schema(letters: tuple[str, ...], what: str, linear: str, rotary: str) -> Schema:
+    """``[velocity]`` or ``[acceleration]``: one positive number per axis of the chain, all required."""
+    return Schema(
+        [Option(a, NUMBER, f"{a} {what}.", REQUIRED, unit=linear if a in "XYZ" else rotary, gt=0) for a in letters]
+    )
+
+
+def _axis_rates(top: dict[str, Any], letters: tuple[str, ...], source: str) -> tuple[dict[str, float], dict[str, float]]:
+    """The validated ``[velocity]`` and ``[acceleration]`` tables of a machine file."""
+    axes = ("X", "Y", "Z", *letters)
+    velocity = _rate_schema(axes, "largest speed", "mm/min", "deg/min").validate(
+        top["velocity"], source=source, section="velocity"
+    )
+    acceleration = _rate_schema(axes, "largest acceleration", "mm/s^2", "deg/s^2").validate(
+        top["acceleration"], source=source, section="acceleration"
+    )
+    return velocity, acceleration
 
 
 def load_machine_file(path: str | Path, *, source: str | None = None) -> Machine:
@@ -130,7 +180,7 @@ def machine_from_table(raw: dict[str, Any], *, source: str) -> Machine:
                 field=f"rotary[{k}].letter",
             )
         limits = tuple(r["limits"]) if r["limits"] is not None else None
-        axes.append(TurningAxis(r["letter"], r["about"], carrier_of[r["letter"]], limits, r["sense"]))
+        axes.append(TurningAxis(r["letter"], r["about"], carrier_of[r["letter"]], limits, r["sense"], r["turns"]))
     letters = [a.letter for a in axes]
     if len(set(letters)) != 2:
         raise InputError(f"the two rotary axes must differ, got {letters}", source=source, field="rotary")
@@ -142,6 +192,7 @@ def machine_from_table(raw: dict[str, Any], *, source: str) -> Machine:
     for axis, lim in travel.items():
         if lim is not None and not lim[0] < lim[1]:
             raise InputError(f"lower limit must be below the upper one, got {lim}", source=source, field=f"travel.{axis}")
+    velocity, acceleration = _axis_rates(top, tuple(sorted(letters)), source)
     description = top["description"]
     if top["assumption"]:
         description = f"{description} (assumed chain: {top['assumption']})" if description else top["assumption"]
@@ -149,11 +200,13 @@ def machine_from_table(raw: dict[str, Any], *, source: str) -> Machine:
         name=top["name"],
         chain=top["chain"],
         rotary=tuple(sorted(axes, key=lambda a: a.letter)),
-        linear_limits_mm={k: (v[0], v[1]) for k, v in travel.items() if v is not None},
+        linear_limits_mm={k: (v[0], v[1]) for k, v in travel.items()},
         pivot_mm=tuple(top["pivot"]),  # type: ignore[arg-type]
         offsets_mm=offsets,
         tcp=top["tcp"],
         description=description,
+        velocity=velocity,
+        acceleration=acceleration,
     )
 
 

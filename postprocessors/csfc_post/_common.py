@@ -5,13 +5,17 @@ numpy and formatted with one ``str.format`` per value, and words whose text
 equals the previous block's are left out (modal coordinates). Rounding goes
 through ``np.round(x, d) + 0.0`` so ``-0.0000`` never appears.
 
-Feed rates (:func:`segment_times`): a cutting move of tip length ``L`` at feed
+Feed rates (:func:`move_minutes`): a cutting move of tip length ``L`` at feed
 ``f`` takes ``L / f`` minutes; a move that only turns the rotary axes (``L =
 0``) takes ``|Δθ| / rotary_feed`` (the Euclidean norm of the rotary steps in
-degrees). Inverse-time programs write ``F = 1 / time``; units-per-minute
-programs write ``F = |Δ programmed XYZ| / time`` (so the *tip* moves at ``f``
-even when joint coordinates are programmed), or ``|Δθ| / time`` in deg/min
-when the programmed XYZ do not move, as RS274 defines it.
+degrees). Then the machine's axis limits decide (:mod:`csfc_core.stages.axis_limits`):
+a move takes at least ``max_i |Δq_i| / v_i``, the limiting axis setting the time
+where the feed would drive an axis past its speed. Inverse-time programs write
+``F = 1 / time``; units-per-minute programs write ``F = |Δ programmed XYZ| /
+time`` (so the *tip* moves at ``f`` even when joint coordinates are
+programmed), or ``|Δθ| / time`` in deg/min when the programmed XYZ do not
+move, as RS274 defines it. F is rounded *down*, so no written move is faster
+than planned.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.interfaces import Kinematics, PostRequest
 from csfc_core.contracts.job import section_default
 from csfc_core.contracts.model import MoveKind
+from csfc_core.stages.axis_limits import axis_rates, check_travel, limited_minutes
 
 FloatArray = NDArray[np.float64]
 
@@ -37,8 +42,9 @@ LENGTH_DECIMALS = 4
 ANGLE_DECIMALS = 4
 #: Decimals of unit tool-axis components (CLDATA, Sinumerik orientation vectors).
 VECTOR_DECIMALS = 7
-#: Shortest time of a feed move (minutes): bounds inverse-time F for zero-length moves.
-MIN_MOVE_TIME = 1e-5
+#: Time (minutes) of a feed block that moves no axis at all as written (a repeated pose): 60 ms.
+#: Every other move takes the time its feed or its limiting axis sets.
+IDLE_MOVE_TIME = 1e-3
 #: Moves shorter than this (mm) count as pure rotary moves.
 ZERO_LENGTH = 1e-9
 
@@ -113,25 +119,6 @@ def feeds_of(kinds: NDArray[np.int8], request: PostRequest) -> FloatArray:
     out = np.where(kinds == MoveKind.FEED, feed, plunge).astype(float)
     out[kinds == MoveKind.RAPID] = np.nan
     return out
-
-
-def segment_times(tips: FloatArray, angles: FloatArray, feeds: FloatArray, rotary_feed: float) -> FloatArray:
-    """Minutes of each move ``k - 1 -> k`` (``tips``/``angles`` have one row more than ``feeds``).
-
-    ``angles`` are the rotary joints in degrees. Rapid moves (NaN feed) get NaN.
-    """
-    length = np.linalg.norm(np.diff(tips, axis=0), axis=1)
-    turn = np.linalg.norm(np.diff(angles, axis=0), axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(length > ZERO_LENGTH, length / feeds, turn / rotary_feed)
-    return np.where(np.isnan(feeds), np.nan, np.maximum(t, MIN_MOVE_TIME))
-
-
-def units_per_minute(coords: FloatArray, angles: FloatArray, times: FloatArray) -> FloatArray:
-    """G94 F word of each move: programmed XYZ length per minute, or deg/min for rotary-only moves."""
-    d_xyz = np.linalg.norm(np.diff(coords, axis=0), axis=1)
-    d_rot = np.linalg.norm(np.diff(angles, axis=0), axis=1)
-    return np.where(d_xyz > ZERO_LENGTH, d_xyz, d_rot) / times
 
 
 # ------------------------------------------------------------- formatting
@@ -251,32 +238,58 @@ class CoordinateWords:
 
 @dataclass
 class BlockTable:
-    """Programmed rows of a program: an approach row above pose 0, then every CL pose.
+    """Programmed rows of a program: the start above pose 0, every CL pose, the final retract.
 
-    ``coords`` are the programmed X, Y, Z (joint positions, or tips in part
-    coordinates under TCP), ``angles`` the rotary joints (deg), ``tips`` the
-    tool tip of every row in part coordinates, ``rapid`` per row, ``times``
-    the minutes of every path move (NaN for rapids), ``safe_z`` the
-    programmed clearance height.
+    ``coords`` are the programmed X, Y, Z in mm (joint positions, or tips in
+    part coordinates under TCP), ``angles`` the rotary joints (deg),
+    ``joints`` the machine joints of every row (None without a machine),
+    ``tips``/``axes`` the tool pose of every row in part coordinates,
+    ``rapid`` per row, ``times`` the minutes of the move arriving at each row
+    (NaN for rapids and the first row), ``limiting`` the joint column whose
+    speed limit set that time (-1: the programmed feed did), ``safe_z`` the
+    clearance height (mm) and ``scale`` the millimetres per program length
+    unit (25.4 in inch programs).
     """
 
     coords: FloatArray
     angles: FloatArray
+    joints: FloatArray | None
     tips: FloatArray
     axes: FloatArray
     rapid: NDArray[np.bool_]
-    feeds: FloatArray
     times: FloatArray
+    limiting: NDArray[np.intp]
     safe_z: float
     tcp: bool
+    scale: float = 1.0
+    length_decimals: int = LENGTH_DECIMALS
+    angle_decimals: int = ANGLE_DECIMALS
 
-    def inverse_time(self) -> FloatArray:
-        """G93 F of each row (NaN for the approach row and rapids)."""
-        return np.concatenate([[np.nan], 1.0 / self.times])
+    def written(self) -> tuple[FloatArray, FloatArray]:
+        """The programmed lengths (program units) and angles, rounded as the program text has them."""
+        return rounded(self.coords / self.scale, self.length_decimals), rounded(self.angles, self.angle_decimals)
 
-    def per_minute(self) -> FloatArray:
-        """G94 F of each row (NaN for the approach row and rapids)."""
-        return np.concatenate([[np.nan], units_per_minute(self.coords, self.angles, self.times)])
+    def inverse_time(self, decimals: int) -> FloatArray:
+        """G93 F of each row (NaN for rapids), rounded down so no move runs faster than planned."""
+        return floor_feed(1.0 / self.times, decimals)
+
+    def per_minute(self, decimals: int) -> FloatArray:
+        """G94 F of each row: programmed XYZ length per minute (program units), or deg/min for
+        moves whose written XYZ do not change (NaN for rapids), rounded down."""
+        xyz, ang = self.written()
+        d_xyz = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+        d_rot = np.linalg.norm(np.diff(ang, axis=0), axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            f = np.where(d_xyz > 0, d_xyz, d_rot) / self.times[1:]
+        return floor_feed(np.concatenate([[np.nan], f]), decimals)
+
+
+def floor_feed(values: FloatArray, decimals: int) -> FloatArray:
+    """Feeds rounded down to ``decimals`` (a move never runs faster than its time allows), at least
+    one unit of the last decimal."""
+    q = 10.0**decimals
+    with np.errstate(invalid="ignore"):
+        return np.maximum(np.floor(np.asarray(values, dtype=float) * q * (1 + 1e-12)) / q, 1.0 / q)
 
 
 def orientation_arc(axes: FloatArray) -> FloatArray:
@@ -285,32 +298,118 @@ def orientation_arc(axes: FloatArray) -> FloatArray:
     return np.degrees(np.concatenate([[0.0], np.cumsum(np.arccos(cos))]))
 
 
-def block_table(poses: Poses, request: PostRequest, *, tcp: bool) -> BlockTable:
-    """Rows to program for ``poses``: part coordinates when ``tcp``, else joint coordinates."""
-    safe = float(post_value(request, "safe_height"))
-    rotary_feed = float(post_value(request, "rotary_feed"))
+def program_scale(request: PostRequest) -> float:
+    """Millimetres per program length unit: 25.4 for ``[post] units = "inch"``, else 1."""
+    return 25.4 if post_value(request, "units") == "inch" else 1.0
+
+
+def clearance(request: PostRequest) -> float:
+    """The job's one clearance (mm): ``[path] safe_height``, carried by the request."""
+    return float(request.safe_height)
+
+
+def block_table(poses: Poses, request: PostRequest, *, tcp: bool, angle_decimals: int = ANGLE_DECIMALS) -> BlockTable:
+    """Rows to program for ``poses``: part coordinates when ``tcp``, else joint coordinates.
+
+    The first row is the rapid to ``safe_z`` above pose 0 (with pose 0's rotary angles), the last
+    the retract to ``safe_z`` above the last pose: the program's own moves, checked against the
+    machine's travel like the path.
+    """
+    safe = clearance(request)
+    kin = poses.kinematics
     if poses.joints is not None:
-        angles = np.vstack([poses.joints[:1, 3:5], poses.joints[:, 3:5]])
+        joints = np.vstack([poses.joints[:1], poses.joints, poses.joints[-1:]])
+        safe_z = float((poses.tips if tcp else poses.joints)[:, 2].max()) + safe
+        if not tcp:
+            joints[[0, -1], 2] = safe_z
+        else:  # TCP: the programmed tip rises in part z; the joints follow the kinematics
+            for row, pose in ((0, 0), (-1, -1)):
+                end = poses.tips[pose].copy()
+                end[2] = safe_z
+                joints[row] = kin.inverse(end[None], poses.axes[pose][None], previous=poses.joints[pose])[0]
+        _check_rows(joints, kin, len(poses))
+        angles = joints[:, 3:5]
     else:  # no machine: the turn of the tool axis stands for the rotary motion
         assert tcp, "joint coordinates need a kinematics"
-        angles = orientation_arc(np.vstack([poses.axes[:1], poses.axes]))[:, None]
-    axes = np.vstack([poses.axes[:1], poses.axes])
-    if tcp:
+        joints = None
         safe_z = float(poses.tips[:, 2].max()) + safe
-        approach = np.array([[poses.tips[0, 0], poses.tips[0, 1], safe_z]])
-        coords = np.vstack([approach, poses.tips])
-        tips = coords
+        angles = orientation_arc(np.vstack([poses.axes[:1], poses.axes, poses.axes[-1:]]))[:, None]
+    axes = np.vstack([poses.axes[:1], poses.axes, poses.axes[-1:]])
+    ends = poses.tips[[0, -1]].copy()
+    ends[:, 2] = safe_z
+    if tcp:
+        tips = np.vstack([ends[:1], poses.tips, ends[1:]])
+        coords = tips
     else:
-        assert poses.kinematics is not None
-        safe_z = float(poses.joints[:, 2].max()) + safe
-        approach = poses.joints[:1].copy()
-        approach[0, 2] = safe_z
-        coords = np.vstack([approach[:, :3], poses.joints[:, :3]])
-        tips = np.vstack([poses.kinematics.forward(approach)[0], poses.tips])
-    feeds = feeds_of(poses.kinds, request)
-    times = segment_times(tips, angles, feeds, rotary_feed)
-    rapid = np.concatenate([[True], poses.kinds == MoveKind.RAPID])
-    return BlockTable(coords, angles, tips, axes, rapid, np.concatenate([[np.nan], feeds]), times, safe_z, tcp)
+        coords = joints[:, :3]
+        tips = np.vstack([kin.forward(joints[:1])[0], poses.tips, kin.forward(joints[-1:])[0]])
+    kinds = np.concatenate([[MoveKind.RAPID], poses.kinds, [MoveKind.RAPID]]).astype(np.int8)
+    scale = program_scale(request)
+    length_decimals = LENGTH_DECIMALS if scale == 1.0 else LENGTH_DECIMALS + 1  # 1e-5 inch = 0.25 um
+    table = BlockTable(coords, angles, joints, tips, axes, kinds == MoveKind.RAPID, np.empty(0), np.empty(0, np.intp),
+                       safe_z, tcp, scale, length_decimals, angle_decimals)
+    table.times, table.limiting = move_minutes(table, kinds, request, kin)
+    return table
+
+
+def _check_rows(joints: FloatArray, kin: Kinematics, n: int) -> None:
+    """The start and end rows of the program within the machine's travel (the path's were checked)."""
+    names = ["start above pose 0", *[f"pose {k}" for k in range(n)], "final retract"]
+    check_travel(joints, kin.machine, "program", rows=names)
+
+
+def move_minutes(
+    table: BlockTable, kinds: NDArray[np.int8], request: PostRequest, kin: Kinematics | None
+) -> tuple[FloatArray, NDArray[np.intp]]:
+    """Minutes of the move arriving at each row: its feed, unless an axis would exceed its speed.
+
+    The nominal time is ``L / feed`` for a tip move of length ``L`` and ``|Δθ| / rotary_feed`` for a
+    move that only turns; the axis time ``max_i |Δq_i| / v_i`` uses the steps as written (joint
+    programs) or the machine joints (TCP programs). A move with no motion at all gets
+    :data:`IDLE_MOVE_TIME`. Rapids (NaN) move at the machine's rapid rates.
+    """
+    feed = np.concatenate([[np.nan], feeds_of(kinds[1:], request)])
+    length = np.concatenate([[0.0], np.linalg.norm(np.diff(table.tips, axis=0), axis=1)])
+    turn = np.concatenate([[0.0], np.linalg.norm(np.diff(table.angles, axis=0), axis=1)])
+    rotary_feed = float(post_value(request, "rotary_feed"))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nominal = np.where(length > ZERO_LENGTH, length / feed, turn / rotary_feed)
+    if kin is None:
+        deltas, velocity = np.zeros((len(length), 0)), np.zeros(0)
+    else:
+        if table.tcp:
+            steps = np.diff(table.joints, axis=0)
+        else:
+            xyz, ang = table.written()
+            steps = np.diff(np.column_stack([xyz * table.scale, ang]), axis=0)
+        deltas = np.vstack([np.zeros((1, 5)), steps])
+        velocity = axis_rates(kin.machine)[0]
+    minutes, limiting = limited_minutes(deltas, nominal, velocity)
+    minutes = np.where(minutes > 0, minutes, IDLE_MOVE_TIME)
+    minutes[np.isnan(feed)] = np.nan
+    return minutes, limiting
+
+
+#: Smoothing tolerance (mm) of a request that names none (a job passes its chord tolerance).
+DEFAULT_SMOOTHING_TOLERANCE = 0.005
+_COOLANT = {"flood": "M8", "mist": "M7"}
+
+
+def smoothing_tolerance(request: PostRequest) -> float:
+    """``[post] smoothing_tolerance`` (mm): how far the controller's blending may leave the path."""
+    value = request.post.get("smoothing_tolerance")
+    return float(value) if value is not None else DEFAULT_SMOOTHING_TOLERANCE
+
+
+def coolant_on(request: PostRequest) -> list[str]:
+    """``M8`` (flood), ``M7`` (mist) or nothing (``coolant = "off"``)."""
+    code = _COOLANT.get(str(post_value(request, "coolant")))
+    return [code] if code else []
+
+
+def coolant_off(request: PostRequest) -> list[str]:
+    """``M9`` when the program turned coolant on."""
+    return ["M9"] if coolant_on(request) else []
 
 
 def trim_number(value: float, decimals: int = 3) -> str:

@@ -33,6 +33,9 @@ from csfc_core.contracts.interfaces import Postprocessor, PostRequest
 from ._common import (
     LENGTH_DECIMALS,
     BlockTable,
+    coolant_off,
+    coolant_on,
+    smoothing_tolerance,
     CoordinateWords,
     block_table,
     changed_mask,
@@ -54,24 +57,25 @@ INVERSE_TIME_DECIMALS = 5
 FEED_DECIMALS = 3
 
 
-def motion_blocks(table: BlockTable, letters: tuple[str, str], *, angle_decimals: int, inverse_time: bool) -> list[str]:
+def motion_blocks(table: BlockTable, letters: tuple[str, str], *, inverse_time: bool) -> list[str]:
     """One block per row of ``table``: modal G0/G1, changed coordinate words, F.
 
     Every block carries at least one axis word (a repeated pose repeats X), so
     each row is one motion of the interpreter.
     """
-    xyz = CoordinateWords.build(table.coords, ("X", "Y", "Z"), LENGTH_DECIMALS)
-    rot = CoordinateWords.build(table.angles, letters, angle_decimals)
+    xyz_values, angle_values = table.written()
+    xyz = CoordinateWords.build(xyz_values, ("X", "Y", "Z"), table.length_decimals)
+    rot = CoordinateWords.build(angle_values, letters, table.angle_decimals)
     nothing = ~(xyz.any_changed() | rot.any_changed())
     xyz.force(nothing)
     g = np.where(table.rapid, "G0", "G1")
     g_words = words(g.tolist(), changed_mask(g))
     feed_rows = ~table.rapid
     if inverse_time:
-        f_values, decimals = table.inverse_time(), INVERSE_TIME_DECIMALS
+        f_values, decimals = table.inverse_time(INVERSE_TIME_DECIMALS), INVERSE_TIME_DECIMALS
         f_mask = feed_rows  # G93 needs F on every G1
     else:
-        f_values, decimals = table.per_minute(), FEED_DECIMALS
+        f_values, decimals = table.per_minute(FEED_DECIMALS), FEED_DECIMALS
         # F is modal across rapids: compare each feed block with the previous feed block.
         idx = np.flatnonzero(feed_rows)
         f_mask = np.zeros(len(f_values), bool)
@@ -81,7 +85,15 @@ def motion_blocks(table: BlockTable, letters: tuple[str, str], *, angle_decimals
 
 
 class GcodePost(Postprocessor):
-    """Shared layout of the RS274 dialects."""
+    """Shared layout of the RS274 dialects.
+
+    The program: header comments; ``G17 G21|G20 G40 G49 G80 G90 G94``; the
+    work offset; tool change, length offset and retract to the clearance;
+    the controller's smoothing mode; spindle and coolant; the rapid above
+    pose 0; the path (G93 in joint programs); the retract; coolant and
+    spindle off; the return home (Z first, then X Y, then the rotary axes)
+    and the program end.
+    """
 
     extension: ClassVar[str] = ".ngc"
     angle_decimals: ClassVar[int] = 4
@@ -90,22 +102,33 @@ class GcodePost(Postprocessor):
     def write(self, request: PostRequest) -> bytes:
         poses = poses_of(request, need_kinematics=True)
         tcp = poses.tcp
-        table = block_table(poses, request, tcp=tcp)
-        motions = motion_blocks(table, poses.letters, angle_decimals=self.angle_decimals, inverse_time=not tcp)
+        table = block_table(poses, request, tcp=tcp, angle_decimals=self.angle_decimals)
+        motions = motion_blocks(table, poses.letters, inverse_time=not tcp)
         tool, spindle = tool_and_spindle(request)
-        safe = f"{table.safe_z:.{LENGTH_DECIMALS}f}"
+        safe = f"{table.safe_z / table.scale:.{table.length_decimals}f}"
         mode = "part coordinates, TCP" if tcp else "joint coordinates, G93 inverse time"
+        units = "G20" if table.scale != 1.0 else "G21"
         head = [
             *self.opening(request),
             f"({machine_summary(poses, mode)})",
             f"({comment_text(cutter_summary(request))}, tool {tool})",
-            "G17 G21 G40 G49 G80 G90 G94",
+            f"G17 {units} G40 G49 G80 G90 G94",
+            str(post_value(request, "work_offset")),
             f"T{tool} M6",
-            f"S{spindle} M3",
             *self.length_offset(tool, tcp, safe),  # ends with the retract to the safe height
+            *self.smoothing(request, table.scale),
+            f"S{spindle} M3",
+            *coolant_on(request),
         ]
         body = [motions[0], *(["G93"] if not tcp else []), *motions[1:]]
-        tail = [f"G0 Z{safe}", *(["G94"] if not tcp else []), *self.closing(tcp)]
+        tail = [
+            *(["G94"] if not tcp else []),
+            *self.smoothing_off(request),
+            *coolant_off(request),
+            "M5",
+            *self.return_home(poses.letters),
+            *self.closing(tcp),
+        ]
         return lines_bytes([*head, *body, *tail])
 
     # ---- dialect hooks
@@ -113,6 +136,15 @@ class GcodePost(Postprocessor):
         raise NotImplementedError
 
     def length_offset(self, tool: int, tcp: bool, safe: str) -> list[str]:
+        raise NotImplementedError
+
+    def smoothing(self, request: PostRequest, scale: float) -> list[str]:
+        return []
+
+    def smoothing_off(self, request: PostRequest) -> list[str]:
+        return []
+
+    def return_home(self, letters: tuple[str, str]) -> list[str]:
         raise NotImplementedError
 
     def closing(self, tcp: bool) -> list[str]:
@@ -135,8 +167,16 @@ class LinuxcncPost(GcodePost):
         # TCP comes from the INI's kinematics module; G43 is the ordinary length offset either way.
         return [f"G43 H{tool}", f"G0 Z{safe}"]
 
+    def smoothing(self, request, scale):
+        # Path blending: the trajectory planner keeps within P of the programmed path.
+        return [f"G64 P{smoothing_tolerance(request) / scale:.{LENGTH_DECIMALS + 1}f}"]
+
+    def return_home(self, letters):
+        # G53: machine coordinates; machine zero is the home of every axis.
+        return ["G53 G0 Z0", "G53 G0 X0 Y0", f"G53 G0 {letters[0]}0 {letters[1]}0"]
+
     def closing(self, tcp):
-        return ["M5", "M2"]
+        return ["M2"]
 
 
 class FanucPost(GcodePost):
@@ -157,5 +197,16 @@ class FanucPost(GcodePost):
     def length_offset(self, tool, tcp, safe):
         return [f"G0 {'G43.4' if tcp else 'G43'} H{tool} Z{safe}"]
 
+    def smoothing(self, request, scale):
+        # AI contour control (look-ahead, smoothing within the machine's tolerance parameters).
+        return ["G05.1 Q1"] if post_value(request, "fanuc_smoothing") else []
+
+    def smoothing_off(self, request):
+        return ["G05.1 Q0"] if post_value(request, "fanuc_smoothing") else []
+
+    def return_home(self, letters):
+        # G28 through the current point (G91 X0 = no intermediate move): Z first.
+        return ["G91 G28 Z0", "G28 X0 Y0", f"G28 {letters[0]}0 {letters[1]}0", "G90"]
+
     def closing(self, tcp):
-        return ["G49", "M5", "M30"]
+        return ["G49", "M30"]
