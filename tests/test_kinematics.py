@@ -30,9 +30,9 @@ def unit(polar_deg, azimuth_deg):
 
 
 def unlimited(kin):
-    """The same chain without rotary or travel limits (reaches the whole sphere)."""
+    """The same chain without rotary or travel limits (reaches the whole sphere, any windup)."""
     m = kin.machine
-    axes = tuple(replace(r, limits_deg=None) for r in m.rotary)
+    axes = tuple(replace(r, limits_deg=None, turns=math.inf) for r in m.rotary)
     return kinematics_for(replace(m, rotary=axes, linear_limits_mm={}))
 
 

@@ -247,13 +247,26 @@ class Kinematics(ABC):
     letters given by ``machine.rotary``.
     """
 
+    #: Half-angle (deg) of the cone around :meth:`singular_direction` in which the primary rotary
+    #: axis is held (interpolated between the cone's edges) instead of following the tool axis;
+    #: 0: never; None: from the job's cutter and chord tolerance (``[machine] singular_cone``).
+    singular_cone_deg: float | None = None
+
     def __init__(self, machine: Machine):
         self.machine = machine
 
     @abstractmethod
-    def inverse(self, tips: FloatArray, axes: FloatArray, previous: FloatArray | None = None) -> FloatArray:
+    def inverse(
+        self, tips: FloatArray, axes: FloatArray, previous: FloatArray | None = None, breaks: NDArray | None = None
+    ) -> FloatArray:
         """Joints for tool tips and unit axes in part coordinates, shape (N, 5);
-        ``previous`` (5,) picks the solution branch nearest to it."""
+        ``previous`` (5,) picks the solution branch nearest to it; at the points ``breaks``
+        (moves in the air, see :func:`~csfc_core.contracts.model.air_breaks`) a continuous
+        rotary axis is unwound by whole turns towards its start."""
+
+    def singular_direction(self) -> FloatArray | None:
+        """Unit tool axis (part coordinates) at which the primary rotary angle is undefined, or None."""
+        return None
 
     @abstractmethod
     def forward(self, joints: FloatArray) -> tuple[FloatArray, FloatArray]:

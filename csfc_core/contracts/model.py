@@ -219,6 +219,20 @@ class Toolpath:
         }
 
 
+def air_breaks(kinds: NDArray[np.integer]) -> NDArray[np.intp]:
+    """Points reached by a rapid move: there a continuous rotary axis may be unwound by whole turns
+    (the tool is in the air).
+
+    Examples
+    --------
+    >>> air_breaks(np.array([MoveKind.RAPID, MoveKind.PLUNGE, MoveKind.FEED, MoveKind.RETRACT, MoveKind.RAPID]))
+    array([4])
+    """
+    k = np.asarray(kinds)
+    out = np.flatnonzero(k == MoveKind.RAPID)
+    return out[out > 0]
+
+
 # -------------------------------------------------------------------- machine
 @dataclass(frozen=True)
 class RotaryAxis:

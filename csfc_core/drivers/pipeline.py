@@ -127,7 +127,8 @@ def run_job(
         state.report["verification"] = {"status": "skipped"}
         state.report["verdict"] = unverified(
             "verification skipped (--no-verify or [verify] enabled = false)" if last == len(STAGES) - 1
-            else f"the run stopped after the {STAGES[last].name} stage"
+            else f"the run stopped after the {STAGES[last].name} stage",
+            state.report.get("kinematics"),
         )
     state.report["job"] = job.name
     _finish(state)

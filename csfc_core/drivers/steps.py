@@ -257,12 +257,23 @@ def kinematics_stage(state: RunState) -> None:
     try:
         kin = state.kinematics = build_kinematics(state.setup, state.registry)
         state.path, state.joints, kin_report = limit_kinematic_error(
-            state.path, kin, state.orientation, job.kinematic_tolerance
+            state.path, kin, state.orientation, job.kinematic_tolerance, cutter=state.cutter.cutter,
+            chord=job.chord_tolerance,
         )
     except InputError as exc:
         raise exc.located(source=job.source) from None
-    state.report["kinematics"] = {"machine": kin.machine.name, "chain": kin.machine.chain, **kin_report}
+    state.report["kinematics"] = {"machine": kin.machine.name, "chain": kin.machine.chain, **kin_report,
+                                  "rotary": rotary_report(state.path, state.joints, kin, job)}
     _describe_cl_path(state)
+
+
+def rotary_report(path: Toolpath, joints: np.ndarray, kin: Kinematics, job: Job) -> dict[str, Any]:
+    """Per rotary axis: the largest speed the program asks (deg/min, within the machine's limit),
+    the total travel and the range turned (deg)."""
+    from csfc_core.stages.axis_limits import path_minutes, rotary_motion
+
+    minutes = path_minutes(path.tips, joints, path.kinds, job["post"], kin.machine)
+    return rotary_motion(joints, minutes, kin.machine)
 
 
 def _describe_cl_path(state: RunState) -> None:
@@ -337,7 +348,8 @@ def verify_stage(state: RunState) -> None:
     if png is not None:
         state.outputs.add("scallop.png", png)
     state.report["verification"] = report
-    state.report["verdict"] = judge(report, scallop=state.job.scallop, gouge_limit=state.job.chord_tolerance)
+    state.report["verdict"] = judge(report, scallop=state.job.scallop, gouge_limit=state.job.chord_tolerance,
+                                    kinematics=state.report.get("kinematics"))
 
 
 def verify_wanted(state: RunState) -> bool:

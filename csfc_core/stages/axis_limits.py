@@ -22,7 +22,7 @@ Examples
 >>> d = np.array([[10.0, 0, 0, 0, 0], [1.0, 0, 0, 0, 90.0]])   # 10 mm of X; 1 mm of X with 90 deg of C
 >>> minutes, axis = limited_minutes(d, np.array([0.01, 0.001]), v)
 >>> minutes.round(5).tolist(), axis.tolist()                  # the feed decides; C decides
-[[0.01, 0.01], [-1, 4]]
+([0.01, 0.01], [-1, 4])
 """
 
 from __future__ import annotations
@@ -153,3 +153,20 @@ def rotary_motion(joints: FloatArray, minutes: FloatArray, machine: Machine) -> 
             "range_deg": float(q.max() - q.min()) if len(q) else 0.0,
         }
     return out
+
+
+def path_minutes(tips: FloatArray, joints: FloatArray, kinds: NDArray[np.integer], post: dict, machine: Machine) -> FloatArray:
+    """Minutes of each move ``k -> k + 1`` of a CL path as the posts time it: the feed of its kind
+    (``[post] feed``, ``plunge_feed``; ``rotary_feed`` for a move that only turns), or longer where
+    an axis would exceed its speed; a rapid takes its slowest axis' time at full speed."""
+    from csfc_core.contracts.model import MoveKind
+
+    kinds = np.asarray(kinds)[1:]
+    feed = np.where(kinds == MoveKind.FEED, float(post["feed"]), float(post["plunge_feed"]))
+    feed = np.where(kinds == MoveKind.RAPID, np.nan, feed)
+    length = np.linalg.norm(np.diff(tips, axis=0), axis=1)
+    steps = np.diff(np.asarray(joints, dtype=float), axis=0)
+    turn = np.linalg.norm(steps[:, 3:], axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nominal = np.where(length > 1e-9, length / feed, turn / float(post["rotary_feed"]))
+    return limited_minutes(steps, nominal, axis_rates(machine)[0])[0]

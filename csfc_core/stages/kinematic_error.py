@@ -6,18 +6,23 @@ straight segment between the CL points. Where that deviation exceeds
 ``tolerance.kinematic``, the segment gets a new CC point at its parametric
 midpoint (on the surface, with its own orientation), recursively, until
 every segment is within tolerance or the level budget ends - then the report
-says how many segments still exceed it.
+names the worst segment and the verdict fails the run (exit 3, ``kinematic
+error ... mm over the tolerance``): never silently. Near the machine's
+singular direction the primary axis is held first (:func:`solve_joints`).
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from csfc_core.contracts.interfaces import Kinematics, OrientationPolicy
-from csfc_core.contracts.model import MoveKind, Toolpath
+from csfc_core.contracts.model import Cutter, MoveKind, Toolpath, air_breaks
+from csfc_core.stages.singularity import cone_runs, hold_near_singular, unwinding_half_turns
 
 FloatArray = NDArray[np.float64]
 
@@ -80,7 +85,10 @@ def _midpoints(path: Toolpath, seg: NDArray[np.int_], orienter: OrientationPolic
     axes = _unit(path.axes[a] + path.axes[b])
     lead = 0.5 * (path.lead_rad[a] + path.lead_rad[b])
     tilt = 0.5 * (path.tilt_rad[a] + path.tilt_rad[b])
-    on = np.all(np.isfinite(uv), axis=1)
+    # On the surface where both ends are at different CC points; a reorientation about one CC point
+    # (both ends at the same point) is split by blending its poses, as the orientation stage made it.
+    moved = np.linalg.norm(path.points[b] - path.points[a], axis=1) > 1e-9
+    on = np.all(np.isfinite(uv), axis=1) & moved
     if np.any(on):
         p = orienter.pose(uv[on], feed[on])
         points[on], normals[on], feed[on], tips[on], axes[on], lead[on], tilt[on] = (
@@ -104,18 +112,102 @@ def _insert_after(path: Toolpath, seg: NDArray[np.int_], rows: dict[str, FloatAr
     return Toolpath(info=dict(path.info), **fields)
 
 
+def solve_joints(
+    path: Toolpath, kin: Kinematics, cutter: Cutter | None = None, chord: float | None = None
+) -> tuple[Toolpath, FloatArray, int]:
+    """Joints of a CL path: the axes held near the singular direction (:mod:`csfc_core.stages.singularity`),
+    a continuous primary axis unwound in the cone's runs and at air moves; the tips stay exact.
+    The cone is the machine's ``singular_cone`` or, when that is automatic (None), the lean that
+    moves the ``cutter``'s rim by the chord ``tolerance``: ``asin(chord / radius)``. Returns the
+    path with the axes the machine takes, its joints and the number of poses whose axis was held."""
+    direction = kin.singular_direction()
+    cone = math.radians(singular_cone(kin, cutter, chord))
+    breaks = air_breaks(path.kinds)
+    if direction is None or cone <= 0:
+        return path, kin.inverse(path.tips, path.axes, breaks=breaks), 0
+    desired = path.axes
+    axes, held = hold_near_singular(path.tips, desired, direction, cone)
+    if not held.any():
+        return path, kin.inverse(path.tips, path.axes, breaks=breaks), 0
+    primary = _continuous_primary(kin)
+    if primary is not None:  # turn further where that unwinds it: measured without the limit of its turns
+        joints = _unlimited_turns(kin, lambda: kin.inverse(path.tips, axes, breaks=breaks))
+        inside, entry, exit_ = cone_runs(desired, direction, cone)
+        sense = _primary_sense(kin, direction)
+        half = unwinding_half_turns(np.radians(joints[:, primary]), entry, exit_, inside, sense)
+        axes, held = hold_near_singular(path.tips, desired, direction, cone, half_turns=half)
+    path = replace(path, axes=axes)
+    return path, kin.inverse(path.tips, path.axes, breaks=breaks), int(held.sum())
+
+
+def singular_cone(kin: Kinematics, cutter: Cutter | None, chord: float | None) -> float:
+    """Half-angle (deg) of the singular cone: the machine's ``singular_cone`` when set, else the
+    lean whose change moves the cutter's rim (or ball) by the chord tolerance, ``asin(chord / r)``
+    (the tip stays, so that bounds the gouge of a held pose); 0 without cutter and chord."""
+    value = getattr(kin, "singular_cone_deg", None)
+    if value is not None:
+        return float(value)
+    if cutter is None or chord is None or cutter.radius <= 0:
+        return 0.0
+    return math.degrees(math.asin(min(1.0, chord / cutter.radius)))
+
+
+def _continuous_primary(kin: Kinematics) -> int | None:
+    """Joint column of the primary rotary axis when it is continuous (no limits), else None."""
+    letter = getattr(kin, "primary", None)
+    letters = getattr(kin, "letters", None)
+    axis = next((r for r in kin.machine.rotary if r.letter == letter), None)
+    if letter is None or letters is None or axis is None or axis.limits_deg is not None:
+        return None
+    return 3 + list(letters).index(letter)
+
+
+def _unlimited_turns(kin: Kinematics, solve):
+    """``solve()`` with the continuous axes' turns unlimited (a first pass, to see the windup)."""
+    saved = {r.letter: r for r in kin.machine.rotary}
+    axes = getattr(kin, "_axes", None)
+    if axes is None:
+        return solve()
+    try:
+        for letter, r in saved.items():
+            if r.limits_deg is None and hasattr(r, "turns"):
+                axes[letter] = replace(r, turns=1e9)
+        return solve()
+    finally:
+        axes.update(saved)
+
+
+def _primary_sense(kin: Kinematics, direction: FloatArray) -> float:
+    """+1 or -1: how the primary angle turns when the tilt's azimuth about ``direction`` turns."""
+    from csfc_core.stages.singularity import _frame
+
+    e1, e2 = _frame(np.asarray(direction, dtype=float))
+    az = np.radians([10.0, 20.0])
+    tilt = math.radians(10.0)
+    K = math.cos(tilt) * direction + math.sin(tilt) * (np.cos(az)[:, None] * e1 + np.sin(az)[:, None] * e2)
+    col = _continuous_primary(kin)
+    J = kin.inverse(np.zeros((2, 3)), K)
+    return 1.0 if J[1, col] > J[0, col] else -1.0
+
+
 def limit_kinematic_error(
-    path: Toolpath, kin: Kinematics, orienter: OrientationPolicy, tolerance: float, *, max_levels: int = 10, samples: int = 12
+    path: Toolpath, kin: Kinematics, orienter: OrientationPolicy, tolerance: float, *, max_levels: int = 12,
+    samples: int = 12, cutter: Cutter | None = None, chord: float | None = None,
 ) -> tuple[Toolpath, FloatArray, dict[str, Any]]:
     """Insert points until joint interpolation stays within ``tolerance`` (mm).
 
     Returns the refined path, its joints and a report. Machines with TCP
     control interpolate in part coordinates, so nothing is inserted for them.
+    When ``max_levels`` of halving leave segments over the tolerance, the
+    report names the worst (``segments_over_tolerance``, ``worst_segment``)
+    and the verdict fails the run (:func:`csfc_core.stages.verdict.kinematic_reason`).
     """
-    joints = kin.inverse(path.tips, path.axes)
+    desired = path  # the CL path as oriented: the hold starts from it at every level
+    path, joints, held = solve_joints(desired, kin, cutter, chord)
     report: dict[str, Any] = {"tolerance_mm": tolerance, "tcp": bool(kin.machine.tcp), "points_added": 0}
     if kin.machine.tcp:
-        report.update(max_error_mm=0.0, segments_over_tolerance=0, levels=0)
+        report.update(max_error_mm=0.0, segments_over_tolerance=0, levels=0,
+                      **_held_report(singular_cone(kin, cutter, chord), held, desired.axes, path))
         return path, joints, report
     added = 0
     levels = 0
@@ -126,8 +218,8 @@ def limit_kinematic_error(
         bad = np.flatnonzero(err > tolerance)
         if len(bad) == 0 or levels >= max_levels:
             break
-        path = _insert_after(path, bad, _midpoints(path, bad, orienter))
-        joints = kin.inverse(path.tips, path.axes)
+        desired = _insert_after(desired, bad, _midpoints(desired, bad, orienter))
+        path, joints, held = solve_joints(desired, kin, cutter, chord)
         added += len(bad)
         levels += 1
     report.update(
@@ -135,8 +227,24 @@ def limit_kinematic_error(
         levels=levels,
         max_error_mm=float(err.max(initial=0.0)),
         segments_over_tolerance=int(len(bad)),
+        **_held_report(singular_cone(kin, cutter, chord), held, desired.axes, path),
     )
     if len(bad):
         worst = int(bad[np.argmax(err[bad])])
-        report["worst_segment"] = {"index": worst, "error_mm": float(err[worst]), "uv": path.uv[worst].tolist()}
+        report["worst_segment"] = {
+            "index": worst,
+            "error_mm": float(err[worst]),
+            "uv": [float(x) for x in path.uv[worst]],
+            "tip_mm": [float(x) for x in path.tips[worst]],
+        }
     return path, joints, report
+
+
+def _held_report(cone: float, held: int, desired: FloatArray, path: Toolpath) -> dict[str, Any]:
+    """The singular cone, the poses held in it and the largest change of a tool axis it made (deg)."""
+    cos = np.clip(np.einsum("ij,ij->i", desired, path.axes), -1.0, 1.0)
+    return {
+        "singular_cone_deg": cone,
+        "held_poses": held,
+        "max_held_axis_change_deg": float(np.degrees(np.arccos(cos)).max(initial=0.0)),
+    }

@@ -10,6 +10,8 @@ its verification finds any of:
 * a gouge deeper than the chord tolerance (straight moves may cut that far
   below a curved surface by design, no further);
 * a rapid move through the part;
+* a kinematic error (joint interpolation, TCP off) the kinematics stage could
+  not refine within ``[tolerance] kinematic`` (also without verification);
 * a hole machined (holes are keep-out: no pose may finish their surface).
 
 A run that skipped verification is ``unverified``. ``csfc run`` still writes
@@ -33,14 +35,40 @@ from typing import Any, Mapping
 DEFAULT_SLACK = 0.1
 
 
-def unverified(reason: str) -> dict[str, Any]:
-    """The verdict of a run whose CL path was not machined virtually."""
+def kinematic_reason(kinematics: Mapping[str, Any] | None) -> str | None:
+    """Why the joint interpolation fails its tolerance (the kinematics stage could not refine it),
+    or None: ``kinematic error 4.66 mm over the tolerance 0.1 mm at point 911 (u=0.246, v=0) ...``."""
+    if not kinematics or not kinematics.get("segments_over_tolerance"):
+        return None
+    worst = kinematics.get("worst_segment", {})
+    uv = worst.get("uv")
+    where = f"point {worst.get('index')}"
+    if uv is not None and all(x == x for x in uv):  # not NaN: a CC point on the surface
+        where += f" (u={uv[0]:.4g}, v={uv[1]:.4g})"
+    elif worst.get("tip_mm") is not None:
+        where += " (tip at " + ", ".join(f"{x:.3f}" for x in worst["tip_mm"]) + " mm)"
+    return (
+        f"kinematic error {float(worst.get('error_mm', kinematics.get('max_error_mm', 0.0))):.4g} mm over the "
+        f"tolerance {float(kinematics['tolerance_mm']):g} mm at {where}: {kinematics['segments_over_tolerance']} "
+        f"segments left after {kinematics.get('levels', 0)} levels of refinement"
+    )
+
+
+def unverified(reason: str, kinematics: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The verdict of a run whose CL path was not machined virtually; a kinematic error over its
+    tolerance fails it all the same."""
+    failed = kinematic_reason(kinematics)
+    if failed:
+        return {"status": "fail", "reasons": [failed, reason]}
     return {"status": "unverified", "reasons": [reason]}
 
 
-def judge(verification: Mapping[str, Any], *, scallop: float, gouge_limit: float) -> dict[str, Any]:
+def judge(
+    verification: Mapping[str, Any], *, scallop: float, gouge_limit: float, kinematics: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """The verdict on one verification report (keys of the built-in ``nbuffer`` verifier;
-    a third-party verifier that reports only the totals is judged on those)."""
+    a third-party verifier that reports only the totals is judged on those) and, when given, the
+    kinematics stage's report (a kinematic error left over its tolerance fails the run)."""
     judged = verification.get("judged", verification)
     limit = float(verification.get("scallop_limit_mm", (1.0 + DEFAULT_SLACK) * scallop))
     measured = {
@@ -51,6 +79,9 @@ def judge(verification: Mapping[str, Any], *, scallop: float, gouge_limit: float
         "holes_machined_samples": int(verification.get("holes", {}).get("machined_samples", 0)),
     }
     reasons = []
+    kinematic = kinematic_reason(kinematics)
+    if kinematic:
+        reasons.append(kinematic)
     if measured["max_scallop_mm"] > limit:
         reasons.append(
             f"max scallop {measured['max_scallop_mm']:.4g} mm over the limit {limit:.4g} mm "

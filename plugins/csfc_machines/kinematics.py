@@ -195,7 +195,14 @@ class RotaryKinematics(Kinematics):
         return self._tips_from(xyz, t1, t2), self.orientation(t1, t2)
 
     # ------------------------------------------------------------ inverse
-    def inverse(self, tips: FloatArray, axes: FloatArray, previous: FloatArray | None = None) -> FloatArray:
+    def singular_direction(self) -> FloatArray:
+        """The primary rotary axis in part coordinates: a tool axis along it leaves the primary angle
+        undefined (C of a trunnion or a head-table machine: +Z; A of the A-B table: +X)."""
+        return np.eye(3)[self._n1]
+
+    def inverse(
+        self, tips: FloatArray, axes: FloatArray, previous: FloatArray | None = None, breaks: NDArray | None = None
+    ) -> FloatArray:
         tips = np.atleast_2d(np.asarray(tips, dtype=float))
         K = np.atleast_2d(np.asarray(axes, dtype=float))
         if tips.shape != K.shape or tips.shape[-1] != 3:
@@ -209,13 +216,16 @@ class RotaryKinematics(Kinematics):
         if previous is not None:
             p = np.asarray(previous, dtype=float)
             prev = (math.radians(p[self._col[self.primary]]), math.radians(p[self._col[self.tilt]]))
-        theta1, theta2 = self.solve_angles(K, prev)
+        theta1, theta2 = self.solve_angles(K, prev, breaks)
         J = self._assemble(self._joints_xyz(tips, theta1, theta2), theta1, theta2)
         self._check_travel(J)
         return J
 
-    def solve_angles(self, K: FloatArray, previous: tuple[float, float] | None = None) -> tuple[FloatArray, FloatArray]:
-        """Primary and tilt angles (radians) for unit axes ``K`` (N, 3) along a path."""
+    def solve_angles(
+        self, K: FloatArray, previous: tuple[float, float] | None = None, breaks: NDArray | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """Primary and tilt angles (radians) for unit axes ``K`` (N, 3) along a path; a continuous
+        axis is unwound towards its start at the points ``breaks`` (air moves)."""
         n = len(K)
         if n == 0:
             return np.empty(0), np.empty(0)
@@ -239,8 +249,8 @@ class RotaryKinematics(Kinematics):
         both2 = np.stack([theta2, wrap(mirror - theta2)])
         branch = self._choose_branches(both1, both2, mirror, previous)
         rows = np.arange(n)
-        t1 = self._unwind(both1[branch, rows], self.primary, None if previous is None else previous[0])
-        t2 = self._unwind(both2[branch, rows], self.tilt, None if previous is None else previous[1])
+        t1 = self._unwind(both1[branch, rows], self.primary, None if previous is None else previous[0], breaks)
+        t2 = self._unwind(both2[branch, rows], self.tilt, None if previous is None else previous[1], breaks)
         return t1, t2
 
     @staticmethod
@@ -311,8 +321,9 @@ class RotaryKinematics(Kinematics):
             branch[s:e] = chosen
         return branch
 
-    def _unwind(self, theta: FloatArray, letter: str, previous: float | None) -> FloatArray:
-        """Unwrap along the path, start nearest ``previous`` and fit the limits by a 2πk shift."""
+    def _unwind(self, theta: FloatArray, letter: str, previous: float | None, breaks: NDArray | None = None) -> FloatArray:
+        """Unwrap along the path, start nearest ``previous`` and fit the limits by a 2πk shift; a
+        continuous axis is unwound at ``breaks`` and must stay within its turns of the start."""
         steps = wrap(np.diff(theta))
         start = theta[0]
         if previous is not None:
@@ -320,7 +331,7 @@ class RotaryKinematics(Kinematics):
         out = start + np.concatenate([[0.0], np.cumsum(steps)])
         lim = self.limits_rad(letter)
         if lim is None:
-            return out
+            return self._unwound(out, letter, breaks)
         lo, hi = lim[0] - LIMIT_SLACK, lim[1] + LIMIT_SLACK
         k_min = math.ceil((lo - out.min()) / TWO_PI)
         k_max = math.floor((hi - out.max()) / TWO_PI)
@@ -334,6 +345,31 @@ class RotaryKinematics(Kinematics):
         span = math.degrees(out.max() - out.min())
         self._limit_error(first, letter, shifted[first], f"; the path turns {letter} through {span:.1f} deg")
         raise AssertionError("unreachable")  # pragma: no cover
+
+    def _unwound(self, out: FloatArray, letter: str, breaks: NDArray | None) -> FloatArray:
+        """A continuous axis: each piece after an air move shifted by whole turns to start nearest the
+        path's start angle, then checked to stay within ``turns`` turns of it."""
+        if breaks is not None and len(breaks):
+            b = np.asarray(breaks, dtype=np.intp)
+            b = b[(b > 0) & (b < len(out))]
+            piece = np.zeros(len(out), dtype=np.intp)
+            piece[b] = 1
+            piece = np.cumsum(piece)
+            firsts = np.concatenate([[0], b])
+            shift = -TWO_PI * np.round((out[firsts] - out[0]) / TWO_PI)
+            out = out + shift[piece]
+        turns = float(getattr(self._axes[letter], "turns", math.inf))  # a plain RotaryAxis: unlimited
+        reach = turns * TWO_PI + LIMIT_SLACK
+        far = np.flatnonzero(np.abs(out - out[0]) > reach)
+        if far.size:
+            k = int(far[0])
+            raise InputError(
+                f"point {k}: {letter} = {math.degrees(out[k]):.3f} deg winds more than {turns:g} turn(s) from its "
+                f"start {math.degrees(out[0]):.3f} deg on machine {self.machine.name} (the path turns the tool "
+                f"axis around the {letter} axis; the machine file's turns of the {letter} axis allow more)",
+                field="machine",
+            )
+        return out
 
     def _limit_error(self, point: int, letter: str, value: float, extra: str = "") -> None:
         limits = self._axes[letter].limits_deg

@@ -30,7 +30,6 @@ from csfc_core.contracts.schema import BOOLEAN, NUMBER, PATH, REQUIRED, Option, 
 from .kinematics import RotaryKinematics, kinematics_for
 from .machine_file import builtin_machine_files, load_machine_file
 
-#: The machine used when a job has no ``[machine]`` section.
 COMMON_OPTIONS = [
     Option(
         "tcp",
@@ -38,6 +37,19 @@ COMMON_OPTIONS = [
         "Override the machine file's tool-centre-point flag: true writes part coordinates (the controller "
         "interpolates the tip), false writes joint coordinates (kinematic error applies).",
         None,
+    ),
+    Option(
+        "singular_cone",
+        NUMBER,
+        "Half-angle of the cone around the machine's singular tool axis (the primary rotary axis, e.g. "
+        "C of an A/C table) inside which the primary axis is held - turned smoothly between the cone's "
+        "edges - instead of following the tool axis' azimuth; the tool axis then moves by less than "
+        "this angle (the verifier judges the result). Default: the lean that moves the cutter's rim by "
+        "the chord tolerance, asin(chord / radius); 0 turns it off.",
+        None,
+        unit="deg",
+        ge=0,
+        lt=30,
     ),
     Option(
         "tool_length",
@@ -58,7 +70,10 @@ def configure(machine: Machine, options: dict[str, Any]) -> RotaryKinematics:
     tool_length = options.get("tool_length") or 0.0
     if tool_length:
         machine = replace(machine, offsets_mm={**machine.offsets_mm, "tool_length": float(tool_length)})
-    return kinematics_for(machine)
+    kin = kinematics_for(machine)
+    cone = options.get("singular_cone")
+    kin.singular_cone_deg = None if cone is None else float(cone)  # None: from the cutter and chord
+    return kin
 
 
 class BuiltinMachine(MachineModel):

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.interfaces import Kinematics, PostRequest
 from csfc_core.contracts.job import section_default
-from csfc_core.contracts.model import MoveKind
+from csfc_core.contracts.model import MoveKind, air_breaks
 from csfc_core.stages.axis_limits import axis_rates, check_travel, limited_minutes
 
 FloatArray = NDArray[np.float64]
@@ -95,7 +95,7 @@ def poses_of(request: PostRequest, *, need_kinematics: bool) -> Poses:
     kin = request.kinematics
     if kin is None and need_kinematics:
         kin = _default_kinematics()
-    joints = kin.inverse(tips, axes) if kin is not None else None
+    joints = kin.inverse(tips, axes, breaks=air_breaks(kinds)) if kin is not None else None
     return Poses(tips, axes, kinds, kin, joints)
 
 

@@ -1,0 +1,86 @@
+"""Kinematic-error refinement ends within tolerance, or the run fails naming where and how much."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from _gcode import toolpath_from, unit_axes
+from csfc_core.contracts.model import MoveKind, Poses, Toolpath
+from csfc_core.stages.kinematic_error import kinematic_error, limit_kinematic_error
+from csfc_core.stages.verdict import judge, kinematic_reason, unverified
+from csfc_machines.plugin import builtin_kinematics
+
+
+class FixedOrienter:
+    """An orientation policy that gives every CC point the same pose (as a real one does for one
+    CC point: the pose depends on the point and the feed only)."""
+
+    def __init__(self, tip, axis):
+        self.tip, self.axis = np.asarray(tip, float), np.asarray(axis, float)
+
+    def orient(self, request):  # pragma: no cover - not used
+        raise NotImplementedError
+
+    def pose(self, uv, feed):
+        n = len(uv)
+        p = Poses.empty(n)
+        p.tips[:] = self.tip
+        p.axes[:] = self.axis
+        p.points[:] = self.tip
+        p.normals[:] = [0.0, 0.0, 1.0]
+        p.feed[:] = feed
+        p.lead[:] = 0.0
+        p.tilt[:] = 0.0
+        return p
+
+
+def reorientation_at_one_point() -> Toolpath:
+    """A pure reorientation 55 mm from the C axis, 1 deg off vertical: C turns 47 deg while the
+    tool hardly turns - the harmonic-zigzag cell of Example 1 had such a move left at 4.66 mm."""
+    tip = np.array([0.0, -55.0, -6.0])
+    axes = unit_axes(np.array([1.0, 1.0, 1.0]), np.array([20.0, 20.0, 67.0]))
+    tips = np.vstack([tip + [0.0, 0.0, 10.0], tip, tip])
+    path = toolpath_from(tips, axes, [MoveKind.RAPID, MoveKind.PLUNGE, MoveKind.FEED])
+    path.uv[1:] = [0.25, 0.0]
+    path.points[1:] = tip
+    path.normals[1:] = [0.0, 0.0, 1.0]
+    path.feed[1:] = [1.0, 0.0, 0.0]
+    path.lead_rad = np.zeros(3)
+    path.tilt_rad = np.zeros(3)
+    return path
+
+
+def test_a_reorientation_about_one_cc_point_is_refined_within_tolerance():
+    kin = builtin_kinematics("xyzac-trt", singular_cone=0.0)
+    path = reorientation_at_one_point()
+    joints = kin.inverse(path.tips, path.axes)
+    before = kinematic_error(kin, joints[1:2], joints[2:3])[0]
+    assert before > 2.0  # the sagitta of a 47 deg arc of radius 55 mm: 55 (1 - cos 23.5 deg) = 4.6 mm
+    # The policy would give the midpoint the pose of the first end: splitting must blend instead.
+    orienter = FixedOrienter(path.tips[1], path.axes[1])
+    refined, J, report = limit_kinematic_error(path, kin, orienter, 0.01)
+    assert report["segments_over_tolerance"] == 0 and report["max_error_mm"] <= 0.01
+    err = kinematic_error(kin, J[1:-1], J[2:])
+    assert err.max() <= 0.01
+    # Sagitta scaling: n sub-moves of the arc leave 55 (1 - cos(23.5 / n deg)) <= 0.01 mm -> n >= 17.
+    assert report["points_added"] >= 16
+    assert kinematic_reason(report) is None
+
+
+def test_refinement_that_cannot_finish_fails_the_run_naming_where():
+    kin = builtin_kinematics("xyzac-trt", singular_cone=0.0)
+    path = reorientation_at_one_point()
+    orienter = FixedOrienter(path.tips[1], path.axes[1])
+    _, _, report = limit_kinematic_error(path, kin, orienter, 0.01, max_levels=2)
+    assert report["segments_over_tolerance"] > 0 and report["max_error_mm"] > 0.01
+    reason = kinematic_reason(report)
+    assert reason.startswith(f"kinematic error {report['worst_segment']['error_mm']:.4g} mm over the tolerance 0.01 mm")
+    assert "u=0.25, v=0" in reason and "after 2 levels" in reason
+    # Never silent: without verification the verdict fails, and with a passing verification too.
+    assert unverified("verification skipped", report)["status"] == "fail"
+    passing = {"judged": {"max_scallop_mm": 0.0, "uncut_samples": 0}, "scallop_limit_mm": 0.11, "max_gouge_mm": 0.0}
+    verdict = judge(passing, scallop=0.1, gouge_limit=0.005, kinematics=report)
+    assert verdict["status"] == "fail" and verdict["reasons"] == [reason]
+    assert judge(passing, scallop=0.1, gouge_limit=0.005, kinematics={**report, "segments_over_tolerance": 0})[
+        "status"] == "pass"

@@ -1,0 +1,148 @@
+"""Near the singular direction: no spin of the primary axis, windup within one turn, unwinding.
+
+The jobs run the real stages up to the kinematics stage. The checks are on the
+joints the stage hands to the posts (what the machine is asked to do) and on
+the tool axes it writes back to the CL path.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from _gcode import toolpath_from, unit_axes
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.job import load_job_text
+from csfc_core.contracts.model import MoveKind
+from csfc_core.contracts.registry import default_registry
+from csfc_core.drivers.pipeline import run_job
+from csfc_core.stages.kinematic_error import solve_joints
+from csfc_core.stages.singularity import hold_near_singular
+from csfc_machines.plugin import builtin_kinematics
+
+#: A zigzag over a spherical cap (R = 60 mm) with lead 0 (the tool along the normal): the track
+#: next to the top passes 0.1 mm from it, within 0.1 deg of the vertical, where C of an A/C table
+#: is undefined; everywhere else the normal leans by asin(r / R).
+CROSSING_JOB = """\
+[surface]
+kind = "expression"
+x = "40*u - 20.1"
+y = "40*v - 20"
+z = "sqrt(3600 - (40*u - 20.1)**2 - (40*v - 20)**2) - 60"
+
+[cutter]
+kind = "ball"
+radius = 2.0
+
+[tolerance]
+scallop = 0.3
+
+[orientation]
+lead = 0.0
+
+[grid]
+generator = "iso-parametric"
+shape = [24, 12]
+
+[path]
+strategy = "zigzag"
+
+[machine]
+model = "xyzac-trt"
+"""
+
+
+def crossing(cone: float):
+    registry = default_registry()
+    job = load_job_text(CROSSING_JOB + f"singular_cone = {cone}\n", source="job.toml", base_dir=Path("."),
+                        registry=registry)
+    state = run_job(job, registry, until="kinematics", plots=False)
+    return state.path, state.joints, state.report["kinematics"]
+
+
+def near_vertical_swings(path, joints, within_deg: float = 3.0) -> float:
+    """Largest C turn (deg) over a run of consecutive poses whose tool axes stay within
+    ``within_deg`` of the C axis: what the table spins while the tool hardly turns."""
+    polar = np.degrees(np.arccos(np.clip(path.axes[:, 2], -1, 1)))
+    near = np.append(polar < within_deg, False)
+    c, worst, start = joints[:, 4], 0.0, None
+    for k, flag in enumerate(near.tolist()):
+        if flag and start is None:
+            start = k
+        elif not flag and start is not None:
+            worst, start = max(worst, float(np.ptp(c[start:k]))), None
+    return worst
+
+
+def test_without_the_hold_the_c_axis_spins_near_the_top():
+    """The baseline the hold is for: along the track 0.1 mm from the top the normal's azimuth turns
+    by 2 atan(3.1 / 0.1) = 176 deg while it stays within 3 deg of the vertical (r < 3.1 mm);
+    the poses there sample most of it."""
+    path, joints, _ = crossing(0.0)
+    assert near_vertical_swings(path, joints) > 120.0
+
+
+def test_crossing_the_singular_direction_does_not_spin_c():
+    path, joints, report = crossing(2.0)
+    assert report["held_poses"] > 0
+    assert near_vertical_swings(path, joints) <= 90.0 + 1e-6  # at most a quarter turn per crossing
+    c = joints[:, 4]
+    assert np.abs(c - c[0]).max() <= 360.0  # within one turn of its start
+    one_turn(builtin_kinematics("xyzac-trt")).inverse(path.tips, path.axes)  # a one-turn table runs it
+    assert report["rotary"]["C"]["range_deg"] == pytest.approx(float(np.ptp(c)))
+    # The machine really takes these axes: FK of the joints gives the CL path the verifier sees.
+    tips, axes = builtin_kinematics("xyzac-trt").forward(joints)
+    np.testing.assert_allclose(tips, path.tips, atol=1e-9)
+    np.testing.assert_allclose(axes, path.axes, atol=1e-9)
+    # The tool axis moved by less than the cone, and the kinematic error is within tolerance.
+    assert 0.0 < report["max_held_axis_change_deg"] < 2.0
+    assert report["segments_over_tolerance"] == 0 and report["max_error_mm"] <= report["tolerance_mm"]
+
+
+def test_hold_keeps_poses_outside_the_cone_and_bounds_the_change():
+    rng = np.random.default_rng(7)
+    polar = np.concatenate([[10.0], rng.uniform(0.0, 1.5, 30), [10.0]])
+    azimuth = rng.uniform(-180, 180, 32)
+    K = unit_axes(polar, azimuth)
+    tips = np.column_stack([np.arange(32.0), np.zeros(32), np.zeros(32)])
+    new, held = hold_near_singular(tips, K, np.array([0.0, 0.0, 1.0]), np.radians(2.0))
+    assert held.tolist() == [False] + [True] * 30 + [False]
+    np.testing.assert_array_equal(new[~held], K[~held])
+    change = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", new, K), -1, 1)))
+    assert np.all(change <= polar + 1e-9)  # never more than the pose's angle from the singular axis
+    np.testing.assert_allclose(np.linalg.norm(new, axis=1), 1.0)
+
+
+def one_turn(kin):
+    """The machine with its continuous C allowed one turn from its start (the machine-file default)."""
+    from dataclasses import replace
+
+    from csfc_machines.kinematics import kinematics_for
+
+    rotary = tuple(replace(r, turns=1.0) if r.limits_deg is None else r for r in kin.machine.rotary)
+    out = kinematics_for(replace(kin.machine, rotary=rotary))
+    out.singular_cone_deg = kin.singular_cone_deg
+    return out
+
+
+def test_a_continuous_axis_is_unwound_at_an_air_move():
+    """Two cuts, each turning the tool axis once around C; between them a rapid: the second cut
+    starts a whole turn back, so C stays within one turn of its start."""
+    az = np.linspace(0.0, 330.0, 12)
+    one = unit_axes(np.full(12, 20.0), az)
+    axes = np.vstack([one, one[-1:], one[:1], one])
+    n = len(axes)
+    tips = np.column_stack([np.linspace(0, 30, n), np.zeros(n), np.zeros(n)])
+    kinds = [MoveKind.RAPID] + [MoveKind.FEED] * 11 + [MoveKind.RETRACT, MoveKind.RAPID] + [MoveKind.FEED] * 12
+    path = toolpath_from(tips, axes, kinds)
+    kin = one_turn(builtin_kinematics("xyzac-trt", singular_cone=0.0))
+    _, joints, _ = solve_joints(path, kin)
+    c = joints[:, 4]
+    assert np.ptp(c[:12]) == pytest.approx(330.0, abs=1e-6)
+    assert np.abs(c - c[0]).max() <= 330.0 + 1e-6
+    # Without the air move the same axes wind past the machine's one turn: an error naming the point.
+    kinds_no_air = [MoveKind.RAPID] + [MoveKind.FEED] * (n - 1)
+    with pytest.raises(InputError, match=r"point \d+: C = .* winds more than 1 turn"):
+        solve_joints(toolpath_from(tips, axes, kinds_no_air), kin)
