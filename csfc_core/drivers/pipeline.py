@@ -62,8 +62,9 @@ STAGES: tuple[Stage, ...] = (
           "(built in: lead from the strip model, gradual axis turns, global gouge check).",
           report=("orientation", "cl_path", "machining_time")),
     Stage("kinematics", "machine", "machine.model", steps.kinematics_stage,
-          "Inverse kinematics of the machine; points added where joint interpolation would leave the "
-          "kinematic tolerance.", report=("kinematics", "orientation", "cl_path", "machining_time")),
+          "The approach to every cut (ramp, arc or plunge); inverse kinematics of the machine, the primary "
+          "rotary axis held near the singular direction and continuous axes unwound; points added where "
+          "joint interpolation would leave the kinematic tolerance.", report=("kinematics", "orientation", "cl_path", "machining_time")),
     Stage("post", "post", "post.formats", steps.post_stage,
           "Write the programs: APT CLDATA always, and one program per postprocessor named in the job.",
           report=("programs",), writes=("toolpath.cl", "{job}{ext}")),

@@ -250,10 +250,13 @@ def orient_stage(state: RunState) -> None:
 
 
 def kinematics_stage(state: RunState) -> None:
-    """The job's machine, and points added where joint interpolation leaves the tolerance."""
+    """The approach moves (``[post] approach``), the job's machine, and points added where joint
+    interpolation leaves the tolerance."""
+    from csfc_core.stages.approach import add_approaches
     from csfc_core.stages.kinematic_error import limit_kinematic_error
 
     job = state.job
+    state.path, approach = add_approaches(state.path, job["post"], job.chord_tolerance)
     try:
         kin = state.kinematics = build_kinematics(state.setup, state.registry)
         state.path, state.joints, kin_report = limit_kinematic_error(
@@ -263,7 +266,7 @@ def kinematics_stage(state: RunState) -> None:
     except InputError as exc:
         raise exc.located(source=job.source) from None
     state.report["kinematics"] = {"machine": kin.machine.name, "chain": kin.machine.chain, **kin_report,
-                                  "rotary": rotary_report(state.path, state.joints, kin, job)}
+                                  "rotary": rotary_report(state.path, state.joints, kin, job), "approach": approach}
     _describe_cl_path(state)
 
 
