@@ -9,7 +9,10 @@
   (sagitta scaling: m = ceil(sqrt(err / tol)) sub-segments).
 * Example 1 through the real stages: orientation poses per second (with the
   global gouge check), and per machine the points the kinematic-error
-  refinement inserts per metre and the IK + LinuxCNC rate on that path.
+  refinement inserts per metre, the largest joint-interpolation deviation
+  left, the poses held in the singular cone, per rotary axis the largest
+  speed (deg/min, within the machine's limit), total travel and range, and
+  the IK + LinuxCNC rate on that path.
 
 Run: ``python benchmarks/post.py [--sizes 100000 1000000] [--tolerance 0.01]``.
 """
@@ -31,7 +34,7 @@ from csfc_core.stages.kinematic_error import kinematic_error
 from csfc_machines.plugin import BUILTIN_MACHINES, builtin_kinematics
 from csfc_post.gcode import LinuxcncPost
 
-POST = {"feed": 1500.0, "plunge_feed": 300.0, "spindle": 12000.0, "safe_height": 10.0, "tool_number": 1, "program_number": 1}
+POST = {"feed": 1500.0, "plunge_feed": 300.0, "spindle": 12000.0, "tool_number": 1, "program_number": 1}
 
 
 def synthetic_path(n: int, lines: int = 100, lead_deg: float = 3.0) -> Toolpath:
@@ -132,6 +135,7 @@ def example1_pipeline(machines: list[str]) -> dict:
     (lead, smooth turns, global gouge check), and for each machine the points the kinematic-error
     refinement really inserts per metre of cutting path, and its inverse kinematics + LinuxCNC rate."""
     from csfc_core.contracts.job import load_job_text
+    from csfc_core.stages.axis_limits import path_minutes, rotary_motion
     from csfc_core.stages.kinematic_error import limit_kinematic_error
     from csfc_orient.gouge_free import Orienter, OrientOptions, orient_path
     from csfc_core.drivers.steps import make_grid, make_path, prepare
@@ -159,8 +163,11 @@ def example1_pipeline(machines: list[str]) -> dict:
     for name in machines:
         kin = registry.load("machine", name)().build({"tcp": False, "tool_length": setup.cutter.cutter.length})
         t0 = time.perf_counter()
-        refined, joints, report = limit_kinematic_error(oriented, kin, orienter, job.kinematic_tolerance)
+        refined, joints, report = limit_kinematic_error(
+            oriented, kin, orienter, job.kinematic_tolerance, cutter=setup.cutter.cutter, chord=job.chord_tolerance
+        )
         refine_s = time.perf_counter() - t0
+        minutes = path_minutes(refined.tips, joints, refined.kinds, job["post"], kin.machine)
         request = PostRequest(refined, setup.cutter.cutter, kin, job["post"], "unimodal")
         t0 = time.perf_counter()
         LinuxcncPost().write(request)
@@ -169,6 +176,12 @@ def example1_pipeline(machines: list[str]) -> dict:
             "points_added": report["points_added"],
             "points_added_per_m": round(report["points_added"] / metres, 2),
             "max_error_mm": round(report["max_error_mm"], 5),
+            "segments_over_tolerance": report["segments_over_tolerance"],
+            "held_poses": report["held_poses"],
+            "rotary": {
+                letter: {key: round(value, 2) for key, value in motion.items()}
+                for letter, motion in rotary_motion(joints, minutes, kin.machine).items()
+            },
             "refine_s": round(refine_s, 3),
             "ik_and_linuxcnc_poses_per_s": round(len(refined) / post_s),
         }
