@@ -219,6 +219,20 @@ class Toolpath:
         }
 
 
+def air_breaks(kinds: NDArray[np.integer]) -> NDArray[np.intp]:
+    """Points reached by a rapid move: there a continuous rotary axis may be unwound by whole turns
+    (the tool is in the air).
+
+    Examples
+    --------
+    >>> air_breaks(np.array([MoveKind.RAPID, MoveKind.PLUNGE, MoveKind.FEED, MoveKind.RETRACT, MoveKind.RAPID]))
+    array([4])
+    """
+    k = np.asarray(kinds)
+    out = np.flatnonzero(k == MoveKind.RAPID)
+    return out[out > 0]
+
+
 # -------------------------------------------------------------------- machine
 @dataclass(frozen=True)
 class RotaryAxis:
@@ -241,6 +255,10 @@ class Machine:
     ``chain`` names the kinematic chain understood by the machine plugin
     (e.g. ``"xyzac-trt"``); ``pivot`` and ``offsets`` are its parameters in
     mm. ``tcp`` is True when the controller runs tool-centre-point control.
+    ``velocity`` and ``acceleration`` are the axis limits by letter (``X``,
+    ``Y``, ``Z`` and the rotary letters): mm/min and mm/s^2 for linear axes,
+    deg/min and deg/s^2 for rotary ones; an axis without an entry is not
+    limited.
     """
 
     name: str
@@ -251,6 +269,8 @@ class Machine:
     offsets_mm: dict[str, float] = field(default_factory=dict)
     tcp: bool = False
     description: str = ""
+    velocity: dict[str, float] = field(default_factory=dict)
+    acceleration: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass

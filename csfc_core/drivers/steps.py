@@ -256,19 +256,33 @@ def orient_stage(state: RunState) -> None:
 
 
 def kinematics_stage(state: RunState) -> None:
-    """The job's machine, and points added where joint interpolation leaves the tolerance."""
+    """The approach moves (``[post] approach``), the job's machine, and points added where joint
+    interpolation leaves the tolerance."""
+    from csfc_core.stages.approach import add_approaches
     from csfc_core.stages.kinematic_error import limit_kinematic_error
 
     job = state.job
+    state.path, approach = add_approaches(state.path, job["post"], job.chord_tolerance)
     try:
         kin = state.kinematics = build_kinematics(state.setup, state.registry)
         state.path, state.joints, kin_report = limit_kinematic_error(
-            state.path, kin, state.orientation, job.kinematic_tolerance
+            state.path, kin, state.orientation, job.kinematic_tolerance, cutter=state.cutter.cutter,
+            chord=job.chord_tolerance,
         )
     except InputError as exc:
         raise exc.located(source=job.source) from None
-    state.report["kinematics"] = {"machine": kin.machine.name, "chain": kin.machine.chain, **kin_report}
+    state.report["kinematics"] = {"machine": kin.machine.name, "chain": kin.machine.chain, **kin_report,
+                                  "rotary": rotary_report(state.path, state.joints, kin, job), "approach": approach}
     _describe_cl_path(state)
+
+
+def rotary_report(path: Toolpath, joints: np.ndarray, kin: Kinematics, job: Job) -> dict[str, Any]:
+    """Per rotary axis: the largest speed the program asks (deg/min, within the machine's limit),
+    the total travel and the range turned (deg)."""
+    from csfc_core.stages.axis_limits import path_minutes, rotary_motion
+
+    minutes = path_minutes(path.tips, joints, path.kinds, job["post"], kin.machine)
+    return rotary_motion(joints, minutes, kin.machine)
 
 
 def _describe_cl_path(state: RunState) -> None:
@@ -285,7 +299,9 @@ def _describe_cl_path(state: RunState) -> None:
         max_axis_step_deg=float(steps[feed].max(initial=0.0)),
     )
     state.report["cl_path"] = path.metrics()
-    state.report["machining_time"] = machining_time(path, state.job["post"])
+    kin = state.kinematics
+    joints = state.joints if kin is not None and state.joints is not None and len(state.joints) == len(path) else None
+    state.report["machining_time"] = machining_time(path, state.job["post"], joints, None if kin is None else kin.machine)
 
 
 def _stats(x: np.ndarray) -> dict[str, float]:
@@ -294,12 +310,31 @@ def _stats(x: np.ndarray) -> dict[str, float]:
     return {"min": float(x.min()), "mean": float(x.mean()), "max": float(x.max())}
 
 
+def clearance(job: Job) -> float:
+    """The job's one clearance (mm): ``[path] safe_height`` (the path plugin's option and default), or
+    5 mm for a path plugin that declares none."""
+    value = job["path"].get("safe_height")
+    return float(value) if value is not None else DEFAULT_CLEARANCE
+
+
+#: Clearance (mm) of a job whose path plugin has no ``safe_height`` option.
+DEFAULT_CLEARANCE = 5.0
+
+
+def post_request(job: Job, path: Toolpath, cutter, kinematics: Kinematics | None) -> PostRequest:
+    """The postprocessors' request: ``[post]`` with the smoothing tolerance defaulted to the chord
+    tolerance, and the job's clearance."""
+    post = dict(job["post"])
+    if post.get("smoothing_tolerance") is None:
+        post["smoothing_tolerance"] = job.chord_tolerance
+    return PostRequest(toolpath=path, cutter=cutter, kinematics=kinematics, post=post, job_name=job.name,
+                       safe_height=clearance(job))
+
+
 def post_stage(state: RunState) -> None:
     """``toolpath.cl`` (APT CLDATA, always) and one program per ``[post] formats`` entry."""
     job = state.job
-    request = PostRequest(
-        toolpath=state.path, cutter=state.cutter.cutter, kinematics=state.kinematics, post=job["post"], job_name=job.name
-    )
+    request = post_request(job, state.path, state.cutter.cutter, state.kinematics)
     formats = ["apt-cl"] + [f for f in job["post"]["formats"] if f != "apt-cl"]
     programs = []
     for name in formats:
@@ -322,7 +357,8 @@ def verify_stage(state: RunState) -> None:
     if png is not None:
         state.outputs.add("scallop.png", png)
     state.report["verification"] = report
-    state.report["verdict"] = judge(report, scallop=state.job.scallop, gouge_limit=state.job.chord_tolerance)
+    state.report["verdict"] = judge(report, scallop=state.job.scallop, gouge_limit=state.job.chord_tolerance,
+                                    kinematics=state.report.get("kinematics"))
 
 
 def verify_wanted(state: RunState) -> bool:
