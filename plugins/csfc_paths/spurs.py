@@ -18,7 +18,7 @@ Each local maximum of the distance to the path farther than ``w/2`` gets a
 the path runs straight towards it and back, far enough that the point lies
 within 0.9 ``w/2`` of the spur's end. The test points sample the zone of the
 pattern every eighth of the narrowest strip (sharpened between them); distances are measured in space
-to the path densified to a quarter of the local half width. Two rounds
+to the path densified to a quarter of the local half width. Up to four rounds
 are made (a spur can leave a neighbour short). Gaps wider than
 :data:`MAX_GAP` half widths are left alone: they mean a grid too coarse for
 the strip, and the verdict should say so. A flat end turns about its
@@ -51,7 +51,7 @@ REACH_FRACTION = 0.9
 #: Most test points (the spacing grows beyond).
 MAX_TEST_POINTS = 200_000
 #: Rounds of finding points and adding spurs.
-ROUNDS = 2
+ROUNDS = 4
 
 
 def _test_points(request: PathRequest, zone, spacing: float) -> tuple[FloatArray, NDArray[np.int64], FloatArray]:
@@ -149,12 +149,13 @@ def _dense_points(request: PathRequest, chains: Sequence[tuple], step: float) ->
     return np.vstack(pts), np.vstack(owner)
 
 
-def add_spurs(request: PathRequest, chains: Sequence[tuple], zone=None) -> tuple[list[tuple], int]:
+def add_spurs(request: PathRequest, chains: Sequence[tuple], zone=None, keep_out=None) -> tuple[list[tuple], int]:
     """``(uv, cells)`` chains with spurs to the test points left farther than ``w/2`` from them.
 
-    ``zone`` (a uv polygon, optional) bounds the test points and the spurs:
-    the pattern's zone, outside the holes' keep-out. Returns the chains and
-    the number of spurs added.
+    ``zone`` (a uv polygon, optional) bounds the test points: the pattern's
+    zone. ``keep_out`` (optional) is where no spur may go: the holes' zone,
+    which the contour passes finish (a spur may start on one of them and run
+    out of it). Returns the chains and the number of spurs added.
     """
     chains = [(np.asarray(uv, float), cells) for uv, cells in chains]
     if not chains:
@@ -201,7 +202,9 @@ def add_spurs(request: PathRequest, chains: Sequence[tuple], zone=None) -> tuple
             gap = float(np.linalg.norm(Q[q] - S_c))
             frac = max(gap - REACH_FRACTION * half_q[q], 0.0) / gap if gap > 0 else 0.0
             tip = uv_c + frac * (uv_q[q] - uv_c)
-            if zone is not None and not shapely.covers(zone, shapely.LineString([uv_c, tip])):
+            if not request.region.contains(tip[0], tip[1]) or (
+                keep_out is not None and shapely.intersects(keep_out, shapely.LineString([0.5 * (uv_c + tip), tip]))
+            ):
                 continue
             spurs.setdefault((k, p), []).append(tip)
         if not spurs:
