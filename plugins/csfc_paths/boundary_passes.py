@@ -98,14 +98,7 @@ def _in_surface_normals(surface, uv: FloatArray, d_uv: FloatArray) -> FloatArray
     n = surface.normal(uv[:, 0], uv[:, 1])
     t = d_uv[:, :1] * d.Su + d_uv[:, 1:] * d.Sv
     t /= np.linalg.norm(t, axis=1, keepdims=True)
-    m = np.cross(n, t)
-    # Solve [Su Sv] x = m in the least-squares sense (m lies in the tangent plane).
-    E = np.einsum("ij,ij->i", d.Su, d.Su)
-    F = np.einsum("ij,ij->i", d.Su, d.Sv)
-    G = np.einsum("ij,ij->i", d.Sv, d.Sv)
-    a, b = np.einsum("ij,ij->i", d.Su, m), np.einsum("ij,ij->i", d.Sv, m)
-    det = E * G - F * F
-    return np.column_stack([(G * a - F * b) / det, (E * b - F * a) / det])
+    return _uv_steps(surface, uv, np.cross(n, t))
 
 
 def _resample(loop: FloatArray, surface, step: float) -> FloatArray:
