@@ -46,19 +46,18 @@ Where the defaults depart from the literal paper, and why (measured with
 * ``boundary = "equidistribute"``: boundary nodes are placed along each side
   by the strip width and held fixed (see :mod:`._common`).
 
-* ``patience = 3``: a refinement stage ends after three adaptation steps
+* ``patience = k > 0``: a refinement stage ends after ``k`` adaptation steps
   without progress (no new fewest violating pairs, no new smallest total
-  excess) instead of always running all ``adapt_iterations``. Once the
-  control has saturated the later steps of a stage only repeat the same
-  grid; ending early cuts Example 1 from 570 to 199 adaptation steps (grid
-  stage 14 s -> 5 s on 2 shared cores) and, because the control keeps
-  growing across insertions, the final grid is slightly *smaller* (1218
-  nodes instead of 1271; pocket 395 and blade 2365 nodes as before).
-  ``patience = 0`` restores the full budget per stage. The node counts in
-  the notes above were measured with the full budget.
+  excess) instead of always running all ``adapt_iterations``. With 3,
+  Example 1 takes 199 instead of 570 adaptation steps (grid stage 14 s ->
+  5 s on 2 shared cores) and ends with 1218 instead of 1271 nodes, feasible;
+  but the grid is less settled, and the Example 1 zigzag on it fails its
+  verdict (max scallop 0.118 mm over the 0.11 mm limit, and a kinematic
+  error of 0.54 mm near v = 1) where the full budget's grid passes. The
+  default is therefore 0, the full budget per stage.
 
 Measured node counts (``benchmarks/grids.py``): Example 1 iso-parametric
-2376, winslow 1333, harmonic 1218 (1271 with ``patience = 0``). On the irregular ``pocket`` and
+2376, winslow 1333, harmonic 1271 (1218 with ``patience = 3``). On the irregular ``pocket`` and
 ``blade`` regions the masked bounding-box iso-parametric grid needs fewer
 nodes (284 and 1506) than any boundary-conforming grid (395 and 2365).
 """
@@ -120,7 +119,7 @@ class HarmonicGrid(GridGenerator):
                 1.0,
                 ge=0,
             ),
-            *refinement_options(adapt_default=25, patience_default=3),
+            *refinement_options(adapt_default=25),
             *minimiser_options(),
             *direction_options(),
             *region_options(),
