@@ -78,8 +78,7 @@ def _check(result, report):
 SPIRAL_CORNERS = pytest.mark.xfail(
     strict=True,
     reason="the spiral's ring corners leave a few uncut samples with a flat end on this plate, "
-    "with or without the island: the node spiral's corners need the same treatment as the bare nodes of "
-    "cell-centre paths (issue 12, open)",
+    "where a ring falls inside the island's zone and is dropped, beyond what the contour passes reach (issue 12, open)",
 )
 
 

@@ -375,7 +375,8 @@ def assemble(
     chains, end_points = extend_cell_ends(request, chains)
     plan = boundary_plan(request)
     finished, boundary_info = finish_boundaries(request, [(c.uv, c.cells) for c in chains], plan)
-    spurred, spurs = add_spurs(request, finished, *((None, None) if plan is None else (plan.zone, plan.keep_out)))
+    nodes = active_nodes(request.grid.active)
+    spurred, spurs = add_spurs(request, finished, nodes, *((None, None) if plan is None else (plan.zone, plan.keep_out)))
     chains = [Chain(uv=uv, cells=cells) for uv, cells in spurred]
     dense_uv, dense_cells, added = _densify_chains(request, chains)
     sizes = np.array([len(u) for u in dense_uv])

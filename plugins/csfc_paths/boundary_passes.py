@@ -205,11 +205,6 @@ def trimmed(region) -> bool:
     return not np.isclose(outer.area, outer.envelope.area, rtol=1e-9)
 
 
-def keep_out_holes(region) -> list[FloatArray]:
-    """The holes a tool must not finish (none when the job declares them open)."""
-    return list(region.keep_out)
-
-
 def uv_per_mm(request: PathRequest) -> float:
     """Smallest (u, v) length of 1 mm on the surface over the region's loops (a conservative scale)."""
     pts = np.vstack([request.region.outer, *request.region.holes])
@@ -260,7 +255,7 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
     """Zone, keep-out and contour passes of the region; None for a plain
     rectangle, or when every hole is open and the outer loop is not trimmed."""
     region, surface = request.region, request.surface
-    holes = keep_out_holes(region)
+    holes = region.keep_out
     if not holes and not trimmed(region):
         return None
     scale = uv_per_mm(request)

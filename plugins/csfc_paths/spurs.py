@@ -102,15 +102,6 @@ def _sharpened(request: PathRequest, zone, tree: cKDTree, uv: FloatArray, step: 
     return best_uv, best_d
 
 
-def _active_nodes(active: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Nodes (n + 1, m + 1) that are a corner of an active cell."""
-    out = np.zeros((active.shape[0] + 1, active.shape[1] + 1), bool)
-    for di in (0, 1):
-        for dj in (0, 1):
-            out[di : di + active.shape[0], dj : dj + active.shape[1]] |= active
-    return out
-
-
 def _half_width(strip, uv: FloatArray) -> FloatArray:
     """Half the narrower of the strip widths for feeds along u and along v (mm)."""
     return 0.5 * np.minimum(
@@ -149,10 +140,13 @@ def _dense_points(request: PathRequest, chains: Sequence[tuple], step: float) ->
     return np.vstack(pts), np.vstack(owner)
 
 
-def add_spurs(request: PathRequest, chains: Sequence[tuple], zone=None, keep_out=None) -> tuple[list[tuple], int]:
+def add_spurs(
+    request: PathRequest, chains: Sequence[tuple], nodes: NDArray[np.bool_], zone=None, keep_out=None
+) -> tuple[list[tuple], int]:
     """``(uv, cells)`` chains with spurs to the test points left farther than ``w/2`` from them.
 
-    ``zone`` (a uv polygon, optional) bounds the test points: the pattern's
+    ``nodes`` marks the grid nodes of active cells (where the footprint's shape
+    is first judged). ``zone`` (a uv polygon, optional) bounds the test points: the pattern's
     zone. ``keep_out`` (optional) is where no spur may go: the holes' zone,
     which the contour passes finish (a spur may start on one of them and run
     out of it). Returns the chains and the number of spurs added.
@@ -162,8 +156,7 @@ def add_spurs(request: PathRequest, chains: Sequence[tuple], zone=None, keep_out
         return chains, 0
     strip, surface = request.strip, request.surface
     g = request.grid
-    nodes = g.nodes()[_active_nodes(g.active)]
-    disc_nodes, half_nodes = _disc_like(strip, nodes)
+    disc_nodes, half_nodes = _disc_like(strip, g.nodes()[nodes])
     if not disc_nodes.any():  # a flat end everywhere: turning on the spot sweeps such points
         return chains, 0
     uv_t, ij, step = _test_points(request, zone, 0.25 * float(half_nodes[np.isfinite(half_nodes)].min()))
