@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from csfc_core.contracts.model import MoveKind
 from csfc_verify.nbuffer import _LinesOnMoves
 from csfc_verify.motion import interpolate, slerp, sub_poses
-from csfc_verify.tool_solid import _dot
+from csfc_core.stages.tool_solid import _dot
 
 CUT = {MoveKind.FEED, MoveKind.PLUNGE, MoveKind.RETRACT}
 

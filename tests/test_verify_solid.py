@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.model import Cutter
-from csfc_verify.tool_solid import ToolSolid, quadratic_interval
+from csfc_core.stages.tool_solid import ToolSolid, quadratic_interval
 
 CUTTERS = {
     "flat": Cutter("flat", 3.0, length=12.0),

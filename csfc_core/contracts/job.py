@@ -116,6 +116,16 @@ CORE_SECTIONS: dict[str, Section] = {
                 [
                     Option("scallop", NUMBER, "Largest allowed scallop height h.", REQUIRED, unit="mm", gt=0),
                     Option(
+                        "strip",
+                        STRING,
+                        "How far apart neighbouring tracks may be: `swept` checks the local strip model "
+                        "(the paper's, from the curvature at the contact point) against the tool swept along "
+                        "a straight pass over the true surface and narrows it where the sweep cuts less; "
+                        "`local` uses the local model alone.",
+                        "swept",
+                        choices=["swept", "local"],
+                    ),
+                    Option(
                         "chord",
                         NUMBER,
                         "Largest deviation of a straight tool move from the surface (default: scallop / 20). "

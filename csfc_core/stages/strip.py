@@ -153,6 +153,11 @@ class ScallopStrip:
     fixed_lead : bool
         Use ``lam0`` everywhere instead of ``max(lam0, lam_min)``. Where that
         gouges, widths are NaN and :meth:`check_gouge_free` raises.
+    swept : bool
+        Narrow :meth:`spacing_limit` where the tool swept along a straight pass
+        over the true surface cuts a narrower strip than the local model
+        (:class:`~csfc_core.stages.swept_strip.SweptCorrection`). Off by
+        default here; jobs turn it on (``[tolerance] strip = "swept"``).
     source : str, optional
         The job file named in error messages.
     """
@@ -165,6 +170,7 @@ class ScallopStrip:
         lead_deg: float = 1.0,
         tilt_deg: float = 0.0,
         fixed_lead: bool = False,
+        swept: bool = False,
         *,
         source: str | None = None,
     ):
@@ -180,6 +186,8 @@ class ScallopStrip:
         self.lead0_rad = math.radians(lead_deg)
         self.tilt_rad = math.radians(tilt_deg)
         self.fixed_lead = bool(fixed_lead)
+        self.swept = bool(swept)
+        self._correction = None
         self.source = source
         self._threads = bool(getattr(surface, "thread_safe", True))
 
@@ -345,7 +353,22 @@ class ScallopStrip:
         g = self.geometry(m[..., 0], m[..., 1])
         feed = np.cross(g.n, chord)  # tangent and perpendicular to the chord
         wl, wr = self._halfwidths_from(g, feed, self._lead_from(g))
-        return wl + wr
+        if not self.swept:
+            return wl + wr
+        return (wl + wr) * self.swept_factor(m[..., 0], m[..., 1], feed, g)
+
+    def swept_factor(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike, g: LocalGeometry | None = None) -> FloatArray:
+        """How much narrower (<= 1) the swept tool's strip between neighbouring tracks is than the
+        local model's, for 3-D feed vectors (:class:`~csfc_core.stages.swept_strip.SweptCorrection`)."""
+        from csfc_core.stages.swept_strip import SweptCorrection, tangent_frame
+
+        u, v, feed = self._broadcast(u, v, feed)
+        if self._correction is None:
+            self._correction = SweptCorrection(self)
+        g = self.geometry(u, v) if g is None else g
+        e_u, e_v = tangent_frame(g)
+        theta = np.arctan2(_dot(feed, e_v), _dot(feed, e_u))
+        return self._correction(u, v, theta).reshape(u.shape)
 
     # ----------------------------------------------------------- footprint
     def footprint_reach(self, u: ArrayLike, v: ArrayLike) -> FloatArray:

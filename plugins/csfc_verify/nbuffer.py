@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from .motion import SubPoses
-from .tool_solid import ToolSolid
+from csfc_core.stages.tool_solid import ToolSolid
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

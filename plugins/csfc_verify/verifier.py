@@ -53,7 +53,7 @@ from .peaks import climb, local_extremes
 from .sampling import SampleGrid, sample_grid
 from .scallop_map import scallop_png
 from .motion import SubPoses, sub_poses
-from .tool_solid import ToolSolid
+from csfc_core.stages.tool_solid import ToolSolid
 from .zones import BoundaryDistance, zone_masks, zone_report
 
 FloatArray = NDArray[np.float64]
