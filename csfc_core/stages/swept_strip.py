@@ -183,13 +183,16 @@ class _Pass:
         return self._entry(P, N, tips, axes)
 
     def _entry(self, P, N, tips, axes) -> FloatArray:
-        s_in, s_out = self.solid.line_interval(P, N, tips, axes)
-        return np.where(s_out >= s_in, s_in, np.inf)
+        P, N, tips, axes = np.broadcast_arrays(P, N, tips, axes)
+        shape = P.shape[:-1]
+        s_in, s_out = self.solid.line_interval(*(x.reshape(-1, 3) for x in (P, N, tips, axes)))
+        return np.where(s_out >= s_in, s_in, np.inf).reshape(shape)
 
 
 #: Golden-section iterations on each section point's best pose (the bracket, two pose steps,
-#: shrinks to 0.618^GOLDEN of that) and the golden ratio's conjugate.
-GOLDEN = 5
+#: shrinks to 0.618^GOLDEN of that: 6 um for a 3 mm tool; a flat end's minimum is a kink, where
+#: the point leaves the bottom disc) and the golden ratio's conjugate.
+GOLDEN = 10
 _GOLD = 0.5 * (np.sqrt(5.0) - 1.0)
 
 
