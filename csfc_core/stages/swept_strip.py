@@ -66,8 +66,9 @@ REACH = 1.1
 #: ... in this many steps, then the first crossing is bisected this often.
 SCAN = 10
 BISECT = 6
-#: Evaluations per batch (each is SCAN + BISECT section points x ~25 poses).
-CHUNK = 512
+#: Evaluations per batch (each is 2 (SCAN + BISECT) section points x 25 poses), run on the
+#: strip model's threads.
+CHUNK = 256
 
 
 def _unit(a: FloatArray) -> FloatArray:
@@ -113,11 +114,15 @@ def swept_halfwidths(strip, u: ArrayLike, v: ArrayLike, theta: ArrayLike) -> tup
     u, v, theta = np.broadcast_arrays(*(np.asarray(a, float) for a in (u, v, theta)))
     shape = u.shape
     u, v, theta = u.ravel(), v.ravel(), theta.ravel()
+    from csfc_core.stages.strip import _in_chunks
+
     solid = ToolSolid.from_cutter(strip.cutter.cutter)
-    wl, wr = np.empty(u.size), np.empty(u.size)
-    for s in range(0, u.size, CHUNK):
-        part = slice(s, s + CHUNK)
-        wl[part], wr[part] = _chunk(strip, solid, u[part], v[part], theta[part])
+    if u.size == 0:
+        return np.empty(shape), np.empty(shape)
+    wl, wr = _in_chunks(
+        lambda uu, vv, tt: _chunk(strip, solid, uu, vv, tt), u.size, CHUNK, u, v, theta,
+        threads=bool(getattr(strip.surface, "thread_safe", True)),
+    )
     return wl.reshape(shape), wr.reshape(shape)
 
 
