@@ -315,6 +315,11 @@ def _planned_lead(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_]) -> 
 
 #: A change of feed direction larger than this is a turn of the path, taken on the spot.
 PIVOT_TURN_DEG = 20.0
+#: A segment is split where its halfway pose gouges deeper than this share of the tolerance: the
+#: deepest point between two poses need not be halfway, nor on a sampled point of the tool (the
+#: pocket example: 2.0 um at the CC chord, 2.50 um halfway, 2.55 um at the deepest), as the
+#: chord densification keeps a margin for the points it does not sample.
+MID_SHARE = 0.9
 #: Largest change of feed direction between consecutive poses of a turn on the spot. The tool
 #: arrives at the corner with the feed it came with (its strip ends there, not a tool radius
 #: before) and turns about the contact point; between two poses the tip moves on the chord, which
@@ -360,7 +365,7 @@ def _smooth(path: Toolpath, orienter: Orienter, passes: int = 6) -> tuple[Toolpa
         if orienter.checks_gouges:
             mid = _mid_depths(orienter, T, A, k[feed_seg] - 1, mid)
             gouging = np.zeros(len(path) - 1, bool)
-            gouging[feed_seg] = mid[feed_seg] > orienter.options.gouge_tolerance_mm
+            gouging[feed_seg] = mid[feed_seg] > MID_SHARE * orienter.options.gouge_tolerance_mm
             splits = np.where(gouging, np.maximum(splits, 2), splits)
         splits = np.maximum(splits, 1)
         if np.all(splits <= 1) or level == passes:
