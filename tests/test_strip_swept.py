@@ -146,3 +146,7 @@ def test_the_correction_narrows_the_ridge_and_nowhere_widens():
     # Far from the ridge the surface is flat and nothing changes.
     far = np.array([[0.9, 0.1]]), np.array([[0.9, 0.12]])
     assert float(swept.spacing_limit(*far)[0]) == pytest.approx(float(local.spacing_limit(*far)[0]), rel=1e-6)
+    summary = swept.swept_summary()
+    assert summary["model"] == "swept" and summary["sweeps"] > 0
+    assert 0.0 < summary["smallest_factor"] < 0.8 and 0.0 < summary["nodes_narrowed_share"] < 1.0
+    assert local.swept_summary() is None

@@ -207,6 +207,9 @@ def record_grid(state: RunState) -> None:
     job, grid = state.job, state.grid
     state.outputs.add("grid.npz", npz_bytes(U=grid.U, V=grid.V, mask=grid.active))
     state.report["grid"] = {"generator": job.plugin_name("grid"), **grid.info.get("report", {})}
+    summary = getattr(state.strip, "swept_summary", lambda: None)()
+    if summary is not None:
+        state.report["strip"] = summary
     if state.plots:
         from csfc_core.output import plots
 

@@ -370,6 +370,20 @@ class ScallopStrip:
         theta = np.arctan2(_dot(feed, e_v), _dot(feed, e_u))
         return self._correction(u, v, theta).reshape(u.shape)
 
+    def swept_summary(self) -> dict | None:
+        """What the swept strip did (for report.json): None unless it was measured."""
+        c = self._correction
+        if c is None:
+            return None
+        return {
+            "model": "swept",
+            "lattice": [len(c.u), len(c.v)],
+            "sweeps": int(c.sweeps),
+            "nodes_swept_share": float(np.mean(~c.screened)),
+            "nodes_narrowed_share": float(np.mean(c.measured.min(axis=-1) < 0.999)),
+            "smallest_factor": float(c.measured.min()),
+        }
+
     # ----------------------------------------------------------- footprint
     def footprint_reach(self, u: ArrayLike, v: ArrayLike) -> FloatArray:
         """Largest distance (mm) from a CC point at (u, v) at which the tool
