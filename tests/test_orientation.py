@@ -319,6 +319,7 @@ def test_fixed_lead_that_gouges_gives_no_width():
 
 
 def test_large_batches_run_on_threads_with_the_same_results(monkeypatch):
+    import csfc_core.stages.batches as batches
     import csfc_core.stages.strip as strip_module
 
     surface = Sphere(10.0)
@@ -327,7 +328,7 @@ def test_large_batches_run_on_threads_with_the_same_results(monkeypatch):
     n = 3 * strip_module.CHUNK_POINTS + 17
     u, v = rng.uniform(-4, 4, n), rng.uniform(-4, 4, n)
     feed = rng.normal(size=(n, 3))
-    monkeypatch.setattr(strip_module, "THREADS", 2)
+    monkeypatch.setattr(batches, "THREADS", 2)
     threaded = model.halfwidths(u, v, feed)
     serial = ScallopStrip(surface, BULL, H, lead_deg=2.0)
     serial._threads = False

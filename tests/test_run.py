@@ -44,17 +44,16 @@ def test_run_writes_every_stage(small_run):
     assert report["verdict"]["status"] == "pass" and report["verdict"]["reasons"] == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 12: the grid checks W <= T between nodes, CSFC's tracks run through "
-                   "the cell centres; the centre pair astride the bump's top is 1.016 T (nodes: at most 0.954 T)")
 def test_csfc_on_the_small_job_passes_its_verdict(tmp_path, cli):
     (tmp_path / "small.toml").write_text(SMALL_JOB.replace('strategy = "zigzag"', 'strategy = "csfc"'))
     result = cli("run", tmp_path / "small.toml", "--out", tmp_path / "out")
     assert result.code == 0, result.err
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["verdict"]["status"] == "pass"
+    assert report["verification"]["judged"]["max_scallop_mm"] <= 1.1 * 0.2
 
 
-def test_csfc_reports_the_centre_pairs_its_grid_did_not_check():
-    # The cause of the xfail above: the grid is feasible between its nodes, not between the cell
-    # centres CSFC runs through; the path report says so.
+def _csfc_path_report(strip: str) -> dict:
     from pathlib import Path
 
     from csfc_core.contracts.job import load_job_text
@@ -62,11 +61,22 @@ def test_csfc_reports_the_centre_pairs_its_grid_did_not_check():
     from csfc_core.drivers.pipeline import run_job
 
     registry = default_registry()
-    job = load_job_text(SMALL_JOB.replace('strategy = "zigzag"', 'strategy = "csfc"'), source="small.toml",
-                        base_dir=Path("."), registry=registry)
-    report = run_job(job, registry, until="path", plots=False).report
-    assert report["grid"]["violating_pairs"] == 0 and report["grid"]["worst_ratio"] < 1
-    assert report["path"]["cc_violating_pairs"] > 0 and report["path"]["cc_worst_ratio"] > 1
+    text = SMALL_JOB.replace('strategy = "zigzag"', 'strategy = "csfc"').replace(
+        "scallop = 0.2", f'scallop = 0.2\nstrip = "{strip}"')
+    job = load_job_text(text, source="small.toml", base_dir=Path("."), registry=registry)
+    return run_job(job, registry, until="path", plots=False).report
+
+
+def test_csfc_reports_the_centre_pairs_its_grid_did_not_check():
+    # With the local strip model the grid is feasible between its nodes, not between the cell
+    # centres CSFC runs through (the centre pair astride the bump's top is 1.016 T; the nodes at
+    # most 0.954 T), and the path report says so. The swept strip, narrower across the bump's top,
+    # leaves no such pair.
+    local = _csfc_path_report("local")
+    assert local["grid"]["violating_pairs"] == 0 and local["grid"]["worst_ratio"] < 1
+    assert local["path"]["cc_violating_pairs"] > 0 and local["path"]["cc_worst_ratio"] > 1
+    swept = _csfc_path_report("swept")
+    assert swept["path"]["cc_violating_pairs"] == 0 and swept["path"]["cc_worst_ratio"] <= 1
 
 
 def test_same_job_gives_identical_files(small_run, tmp_path):

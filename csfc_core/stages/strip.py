@@ -15,9 +15,9 @@ the largest concave principal curvature ``k_max = max(k1, 0)`` that sets the
 gouge-free inclination ``lam_min = cutter.min_lead(k_max)`` (``asin(r k_max)``
 for a flat end). The lead is ``max(lead0, lam_min)`` unless it is fixed.
 Widths are arc lengths on the surface, as the cutter plugins define them.
-Large batches are split into chunks run on ``CSFC_THREADS`` threads (default:
-every core); a surface that cannot be evaluated from several threads at once
-sets ``thread_safe = False``.
+Large batches are split into chunks run on ``CSFC_THREADS`` threads
+(:mod:`csfc_core.stages.batches`); a surface that cannot be evaluated from
+several threads at once sets ``thread_safe = False``.
 
 Examples
 --------
@@ -48,9 +48,7 @@ A plane and a flat-end cutter of radius 3 mm at 5 degrees lead: the strip is
 from __future__ import annotations
 
 import math
-import os
-from concurrent.futures import ThreadPoolExecutor
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -58,6 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.geometry import LocalGeometry, Surface
 
+from .batches import in_chunks as _in_chunks
 from .footprint import footprint_reach, footprint_trail
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -73,37 +72,6 @@ _GOLD = (math.sqrt(5.0) - 1.0) / 2.0
 #: whose evaluation is not thread-safe sets ``thread_safe = False``.
 CHUNK_POINTS = 32768
 BEST_CHUNK = 2048
-
-
-def _threads() -> int:
-    try:
-        wanted = int(os.environ.get("CSFC_THREADS", "0"))
-    except ValueError:
-        wanted = 0
-    return max(1, min(wanted or (os.cpu_count() or 1), 8))
-
-
-THREADS = _threads()
-_pool: ThreadPoolExecutor | None = None
-
-
-def _forget_pool() -> None:
-    global _pool
-    _pool = None  # a forked child has none of the parent's threads
-
-
-os.register_at_fork(after_in_child=_forget_pool)
-
-
-def _in_chunks(fn: Callable[..., tuple], n: int, chunk: int, *arrays: FloatArray, threads: bool = True) -> tuple:
-    """``fn(*arrays)`` over chunks of the leading axis, run on threads; results concatenated."""
-    global _pool
-    if n <= chunk or THREADS == 1 or not threads:
-        return fn(*arrays)
-    if _pool is None:
-        _pool = ThreadPoolExecutor(THREADS, thread_name_prefix="csfc-strip")
-    parts = list(_pool.map(lambda s: fn(*(a[s] for a in arrays)), [slice(i, i + chunk) for i in range(0, n, chunk)]))
-    return tuple(np.concatenate([p[k] for p in parts]) for k in range(len(parts[0])))
 
 
 def _unit(a: FloatArray) -> FloatArray:

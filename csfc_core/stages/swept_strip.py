@@ -24,7 +24,7 @@ Examples
 --------
 A flat end r = 3 mm at a 5 degree lead on a plane: the local model's closed
 form ``2 r sqrt(1 - s^2)``, ``s = 1 - h / (r sin lam)``, is 4.719 mm for
-h = 0.1; the swept tool cuts the same.
+h = 0.1; the swept tool cuts the same (to the bisection's 5 um per side).
 
 >>> import numpy as np
 >>> from csfc_core.contracts.geometry import Derivatives, Surface
@@ -41,8 +41,8 @@ h = 0.1; the swept tool cuts the same.
 >>> flat = default_registry().load("cutter", "flat")(Cutter("flat", 3.0))
 >>> strip = ScallopStrip(Plane(), flat, 0.1, lead_deg=5.0)
 >>> wl, wr = swept_halfwidths(strip, np.array([50.0]), np.array([50.0]), np.array([0.0]))
->>> round(float(wl[0] + wr[0]), 3)
-4.719
+>>> round(float(wl[0] + wr[0]), 2)
+4.72
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from csfc_core.stages.batches import in_chunks
 from csfc_core.stages.tool_solid import ToolSolid
 
 FloatArray = NDArray[np.float64]
@@ -114,12 +115,10 @@ def swept_halfwidths(strip, u: ArrayLike, v: ArrayLike, theta: ArrayLike) -> tup
     u, v, theta = np.broadcast_arrays(*(np.asarray(a, float) for a in (u, v, theta)))
     shape = u.shape
     u, v, theta = u.ravel(), v.ravel(), theta.ravel()
-    from csfc_core.stages.strip import _in_chunks
-
     solid = ToolSolid.from_cutter(strip.cutter.cutter)
     if u.size == 0:
         return np.empty(shape), np.empty(shape)
-    wl, wr = _in_chunks(
+    wl, wr = in_chunks(
         lambda uu, vv, tt: _chunk(strip, solid, uu, vv, tt), u.size, CHUNK, u, v, theta,
         threads=bool(getattr(strip.surface, "thread_safe", True)),
     )
@@ -333,12 +332,6 @@ def _quadric_like(strip, u: FloatArray, v: FloatArray) -> NDArray[np.bool_]:
             first = du[:, None] * g.d.Su + dv[:, None] * g.d.Sv
             rise = _dot(strip.surface.point(uu, vv) - g.d.S - first, g.n)
             worst = np.fmax(worst, np.abs(rise - quad))
-    k1, k2 = _principal(g)
+    k1, k2, _, _ = strip.surface.principal_curvatures(u, v)
     bend = np.fmax(np.abs(k1), np.abs(k2)) * R
     return (worst <= QUADRIC_SHARE * strip.scallop) & (bend <= BEND)
-
-
-def _principal(g) -> tuple[FloatArray, FloatArray]:
-    from csfc_core.stages.strip import principal_curvatures
-
-    return principal_curvatures(g)
