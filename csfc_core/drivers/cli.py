@@ -22,6 +22,7 @@ from rich.console import Console
 from csfc_core import __version__
 from csfc_core.contracts.errors import CsfcError, InputError, OutOfToleranceError
 from csfc_core.contracts.interfaces import Progress
+from csfc_core.output.files import check_writable
 
 # typer ships (or depends on) click; take its exception classes from typer
 # itself so either layout works.
@@ -144,6 +145,7 @@ def run(
     """Run a job through the stages: surface, region, strip, grid, path, orient, kinematics, post, verify."""
     from csfc_core.drivers.pipeline import run_job
 
+    check_writable(out)
     with _job_file(job) as path:
         loaded = _load(path)
         with progress_bar() as progress:
@@ -232,6 +234,7 @@ def compare(
     """Run a matrix of grid generators x path strategies, every cell verified; tabulate (Table 1)."""
     from csfc_core.drivers import compare as compare_mod
 
+    check_writable(out)
     def names(text: Optional[str]) -> Optional[list[str]]:
         return [n.strip() for n in text.split(",") if n.strip()] or None if text else None
 
@@ -263,6 +266,7 @@ def sweep(
     from csfc_core.drivers.sweep import load_sweep, run_sweep
 
     spec = load_sweep(file, _registry())
+    check_writable(out)
     rows = run_sweep(spec, out, dask=dask, processes=processes, console=stdout)
     stdout.print(f"wrote sweep.json/.md/.csv, sweep.png, report.html and {len(rows)} point folders to {out}", markup=False)
     _enforce_rows(rows, "points")
@@ -278,6 +282,8 @@ def verify(
     from csfc_core.output.files import OutputSet
     from csfc_core.drivers.steps import prepare, verify_toolpath
 
+    if out is not None:
+        check_writable(out)
     try:
         data = cl.read_bytes()
     except OSError as exc:

@@ -178,7 +178,8 @@ def cli_reference() -> str:
         "# CLI reference\n",
         "Every command of `csfc` with its `--help` text, generated from the typer app in",
         "`csfc_core/drivers/cli.py`. Any command also takes `--debug` (a traceback instead of the",
-        "one-line `error:` message). Exit codes: 0 success, 2 invalid input, 1 internal error.\n",
+        "one-line `error:` message). Exit codes: 0 success, 2 invalid input, 3 out of tolerance (every file "
+        "written), 1 internal error (a bug: please report it).\n",
         "```text\n" + command.get_help(root).rstrip() + "\n```\n",
     ]
     for name in command.list_commands(root):

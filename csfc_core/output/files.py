@@ -68,6 +68,28 @@ def npz_bytes(**arrays: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
+def check_writable(folder: Path) -> None:
+    """Refuse, before any work, an output folder that cannot be made or written.
+
+    Nothing is created: the nearest existing ancestor must be a writable folder
+    (and ``folder`` itself, if it exists, a folder). :meth:`OutputSet.commit`
+    still reports what only writing can find (a full disk).
+    """
+    from csfc_core.contracts.errors import InputError
+
+    folder = Path(folder)
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        reason = "File exists" if probe == folder else "Not a directory"
+        raise InputError(f"cannot write the results into this folder: {reason}", source=str(folder))
+    if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError("cannot write the results into this folder: Permission denied", source=str(folder))
+
+
 class OutputSet:
     """Files of one run, held in memory until :meth:`commit`.
 
