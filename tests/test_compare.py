@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import pytest
 
 from _jobs import BUMP_JOB
-from csfc_core.drivers.compare import cell_jobs, grid_key, matrix, run_compare
+from csfc_core.drivers.compare import cell_jobs, grid_key, matrix, read_csv, run_compare
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.job import load_job_text
 from csfc_core.contracts.registry import default_registry
@@ -72,8 +71,11 @@ def test_table_files_agree(compared):
     for row in summary["cells"]:
         assert row["ratio_to_bound"] == pytest.approx(row["path_length_mm"] / bound)
         assert "compute_s" not in row
-    with open(out / "compare.csv", newline="") as fh:
-        table = list(csv.DictReader(fh))
+    text = (out / "compare.csv").read_text()
+    table = read_csv(text)
+    # What was asked and the verdict come first, as comment lines.
+    assert text.startswith("# job: small\n# surface: expression") and "# cutter: flat end, r = 3 mm" in text
+    assert f"# verdict: {summary['verdict']['passed']} of 3 passed" in text
     assert [t["folder"] for t in table] == [r["folder"] for r in rows]
     for t, r in zip(table, rows):
         assert float(t["path_length_mm"]) == pytest.approx(r["path_length_mm"], rel=1e-9)
@@ -81,6 +83,15 @@ def test_table_files_agree(compared):
         assert int(t["turns"]) == r["turns"] and int(t["retracts"]) == r["retracts"]
     md = (out / "compare.md").read_text()
     assert md.count("\n| iso-parametric |") == 3 and "timing.json" in md
+    # What was asked, then the verdict, then the table; the diagnostics collapsed at the end.
+    order = [md.index(h) for h in ("## What was asked", "## Verdict", "## Results", "<details>")]
+    assert order == sorted(order)
+    for key in ("surface", "region", "cutter", "tolerance", "lead and tilt", "machine", "csfc"):
+        assert f"- {key}: {summary['asked'][key]}" in md, key
+    assert summary["asked"]["tolerance"].startswith("scallop h = 0.2 mm")
+    assert summary["verdict"]["of"] == 3 and summary["verdict"]["passed"] == sum(r["status"] == "pass" for r in rows)
+    for folder, status in summary["verdict"]["not_passed"].items():
+        assert f"- {folder}: {status}" in md
     timing = json.loads((out / "timing.json").read_text())
     assert set(timing["cells"]) == {r["folder"] for r in rows}
     assert all(t["compute_s"] > 0 for t in timing["cells"].values())
@@ -129,7 +140,9 @@ def test_a_failing_cell_is_reported_in_its_row(tmp_path, monkeypatch):
     assert "path_length_mm" not in by["zigzag"]
     table = (tmp_path / "compare.md").read_text()
     assert "deliberately broken strategy" in table and "cannot plan this region" in table
-    assert "failures" in (tmp_path / "report.html").read_text()
+    page = (tmp_path / "report.html").read_text()
+    assert "1 of 3 passed" in page or "0 of 3 passed" in page
+    assert page.index("deliberately broken strategy") < page.index("<h2>results</h2>")  # in the verdict, before the table
 
 
 def test_cell_options_are_checked_before_anything_runs(tmp_path):
@@ -158,7 +171,12 @@ def test_cli_compare(cli, tmp_path):
     job.write_text(JOB)
     result = cli("compare", job, "--out", tmp_path / "out", "--strategies", "zigzag", "--processes", "1")
     assert result.code == 0, result  # the bump's zigzag passes its verdict
-    assert "iso-parametric" in result.out and "compute (s)" in result.out and "1 cell folders" in result.out
+    assert "iso-parametric" in result.out and "1 cell folders" in result.out
+    lines = result.out.splitlines()
+    assert lines[0] == "[1/1] iso-parametric-zigzag: pass" + lines[0].split("pass", 1)[1]  # one line per finished cell
+    assert lines[1] == "csfc compare: small" and "  cutter: flat end, r = 3 mm" in lines
+    assert all(len(line) <= 80 for line in lines if not line.startswith(("wrote", "  surface")))
+    assert "1 of 1 cells passed." in lines
     assert (tmp_path / "out" / "iso-parametric-zigzag" / "toolpath.cl").exists()
     coarse = tmp_path / "coarse.toml"
     coarse.write_text(JOB.replace('generator = "iso-parametric"', 'generator = "iso-parametric"\nshape = [3, 3]'))

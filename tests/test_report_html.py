@@ -77,10 +77,23 @@ def test_run_writes_a_self_contained_report(run_result):
     assert {"grid.png", "toolpath.png", "scallop.png"} <= {n for n in files if n.endswith(".png")}
     assert embedded == pngs and all(s.startswith("data:image/png;base64,") for s in sources)
     text = " ".join(parser.text)
-    for heading in ("summary", "grid", "path", "verification", "machining_time", "plots"):
+    headings = ["what was asked", "verdict", "figures", "pictures", "grid", "path", "verification", "machining_time"]
+    for heading in headings:
         assert heading in parser.text, heading
-    length = run_result.report["path"]["cutting_length_mm"]
-    assert f"{length:.6g}" in text and "estimated machining time (s)" in text
+    # The reader's order: what was asked, the verdict, the figures, the pictures; diagnostics last, collapsed.
+    order = [parser.text.index(h) for h in headings[:4]]
+    assert order == sorted(order)
+    assert page.index("<details>") > page.index("pictures") and page.index("<h3>grid</h3>") > page.index("<details>")
+    report = run_result.report
+    for label in ("surface", "region", "cutter", "tolerance", "lead and tilt", "machine", "csfc"):
+        assert label in parser.text and report["asked"][label] in parser.text, label
+    assert "scallop h = 0.2 mm" in report["asked"]["tolerance"] and "r = 3 mm" in report["asked"]["cutter"]
+    assert report["verdict"]["status"] in parser.text
+    length = report["path"]["cutting_length_mm"]
+    assert f"{length:.1f} mm" in text and "CC cutting length" in text and "CL feed length" in text
+    assert f"{report['cl_path']['cutting_length_mm']:.1f} mm" in text
+    figcaptions = page.count("<figcaption>")
+    assert figcaptions == len(sources) and "scallop height left by virtual machining" in page.lower()
 
 
 def test_report_text_is_escaped():

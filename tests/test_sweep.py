@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from pathlib import Path
@@ -84,8 +83,11 @@ def test_table_files_and_plot(local):
     assert summary["parameters"]["cutter.radius"] == {"key": "cutter.radius", "values": [3.0, 4.0]}
     assert summary["parameters"]["scallop"]["key"] == "tolerance.scallop"
     assert [r["path_length_mm"] for r in summary["rows"]] == [r["path_length_mm"] for r in rows]
-    with open(out / "sweep.csv", newline="") as fh:
-        table = list(csv.DictReader(fh))
+    from csfc_core.drivers.compare import read_csv
+
+    text = (out / "sweep.csv").read_text()
+    table = read_csv(text)
+    assert text.startswith("# job: ") and "# swept: tolerance.scallop = " in text
     assert [float(t["scallop"]) for t in table] == [r["scallop"] for r in rows]
     assert all("compute" not in key for key in table[0])
     assert (out / "sweep.png").read_bytes().startswith(b"\x89PNG")

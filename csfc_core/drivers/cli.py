@@ -165,7 +165,7 @@ def _enforce_rows(rows: list[dict], what: str) -> None:
     bad = [r for r in rows if failed(r)]
     if bad:
         names = ", ".join(str(r.get("folder", "?")) for r in bad[:6]) + (", ..." if len(bad) > 6 else "")
-        raise OutOfToleranceError(f"out of tolerance: {len(bad)} of {len(rows)} {what} failed ({names}); see the status column")
+        raise OutOfToleranceError(f"out of tolerance: {len(bad)} of {len(rows)} {what} failed ({names}); see the verdict column")
 
 
 def _enforce(verdict: dict) -> None:
@@ -184,20 +184,24 @@ def grid(
 
 
 def _summarise(result, written: list[Path]) -> None:
+    """What was asked, the verdict, the figures with units; then the stages' details, one line each."""
+    from csfc_core.output.summary import figures
+    from csfc_core.stages.verdict import summary
+
     report = result.report
+    for label, text in report["asked"].items():
+        stdout.print(f"{label + ':':15s}{text}", markup=False)
+    stdout.print(f"{'verdict:':15s}{summary(report['verdict'])}", markup=False)
+    for label, text, _ in figures(report):
+        stdout.print(f"  {label}: {text}", markup=False)
     if "grid" in report:
         g = report["grid"]
-        nodes = g.get("nodes", "?")
         worst = g.get("worst_ratio")
         extra = f", worst W/T {worst:.3f}" if isinstance(worst, float) else ""
-        stdout.print(f"grid: {g['generator']}, {nodes} nodes{extra}", markup=False)
+        stdout.print(f"grid: {g['generator']}, {g.get('nodes', '?')} nodes{extra}", markup=False)
     if "path" in report:
         p = report["path"]
-        stdout.print(
-            f"path: {p['strategy']}, cutting length {p['cutting_length_mm']:.2f} mm, "
-            f"{p['turns']} turns, {p['retracts']} retracts",
-            markup=False,
-        )
+        stdout.print(f"path: {p['strategy']}, {p['turns']} turns, {p['retracts']} retracts", markup=False)
     if "kinematics" in report:
         k, o = report["kinematics"], report["orientation"]
         stdout.print(
@@ -206,19 +210,8 @@ def _summarise(result, written: list[Path]) -> None:
             f"machine {k['machine']}: {k['points_added']} points for kinematic error",
             markup=False,
         )
-    verification = report.get("verification", {})
-    if verification.get("status") == "done":
-        stdout.print(
-            f"verified ({verification['verifier']}): max scallop {verification.get('max_scallop_mm', float('nan')):.4f} mm, "
-            f"max gouge {verification.get('max_gouge_mm', float('nan')):.4f} mm, "
-            f"uncut {100 * verification.get('uncut_fraction', float('nan')):.2f} %",
-            markup=False,
-        )
-    if "verdict" in report:
-        from csfc_core.stages.verdict import summary
-
-        stdout.print(f"verdict: {summary(report['verdict'])}", markup=False)
-    stdout.print(f"wrote {len(written)} files to {written[0].parent if written else '-'}", markup=False)
+    stdout.print(f"wrote {len(written)} files to {written[0].parent if written else '-'} "
+                 "(report.html: the same, with pictures)", markup=False)
 
 
 @app.command()

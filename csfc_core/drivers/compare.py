@@ -53,19 +53,42 @@ PAPER_TABLE1 = {
 COLUMNS = [
     ("grid", "grid"),
     ("strategy", "strategy"),
-    ("path_length_mm", "path length (mm)"),
+    ("status", "verdict"),
+    ("path_length_mm", "CC path length (mm)"),
     ("ratio_to_bound", "length / bound"),
-    ("turns", "turns"),
-    ("retracts", "retracts"),
+    ("cl_feed_length_mm", "CL feed length (mm)"),
     ("machining_time_s", "machining time (s)"),
     ("max_scallop_mm", "max scallop (mm)"),
     ("p99_scallop_mm", "p99 scallop (mm)"),
     ("max_gouge_mm", "max gouge (mm)"),
     ("uncut_fraction", "uncut fraction"),
-    ("status", "status"),
+    ("turns", "turns"),
+    ("retracts", "retracts"),
     ("folder", "folder"),
 ]
 PAPER_COLUMNS = [("paper_mm", "paper (mm)"), ("ratio_to_paper", "length / paper")]
+
+#: Internal diagnostics of a row: in compare.json and csv, and collapsed in the pages.
+DIAGNOSTIC_COLUMNS = [
+    ("grid_nodes", "grid nodes"),
+    ("worst_ratio", "worst W/T"),
+    ("violating_pairs", "violating pairs"),
+    ("cutting_length_mm", "CC cutting length (mm)"),
+    ("cutting_time_s", "cutting time (s)"),
+    ("within_tolerance_fraction", "within tolerance"),
+    ("rapids_through_part", "rapids through part"),
+]
+
+#: What the columns measure, under every table.
+NOTES = [
+    "CC path length: the cutter-contact point's path on the surface (cutting moves and the links "
+    "between them); the paper's Table 1 measures this.",
+    "CL feed length: the tool tip's path over the cutting moves, as the program runs it; longer than "
+    "the CC length where the tip swings round the contact point as the tool axis turns.",
+    "Machining time: estimated from the feed, the acceleration and the machine's axis limits, rapids included.",
+    "Scallop, gouge and uncut fraction: measured by virtual machining (the verdict's limits: scallop "
+    "tolerance + sampling slack, gouge up to the chord tolerance, nothing uncut).",
+]
 
 
 @dataclass(frozen=True)
@@ -170,6 +193,7 @@ def row_metrics(report: Mapping[str, Any]) -> dict[str, Any]:
     grid = report.get("grid", {})
     row: dict[str, Any] = {
         "path_length_mm": path.get("cutting_length_mm", 0.0) + path.get("other_length_mm", 0.0),
+        "cl_feed_length_mm": report.get("cl_path", {}).get("cutting_length_mm"),
         "cutting_length_mm": path.get("cutting_length_mm"),
         "rapid_length_mm": path.get("rapid_length_mm"),
         "turns": path.get("turns"),
@@ -228,62 +252,106 @@ def _failed(exc: BaseException, seconds: float, source: str | None = None) -> Ou
     return Outcome(row, files, {"compute_s": seconds})
 
 
-def run_group(jobs: list[Job]) -> list[Outcome]:
-    """Make the group's grid once and run every cell on it (in a worker process); never raises."""
+def run_group(jobs: list[Job], keys: list[str] | None = None, sink: Any = None) -> list[Outcome]:
+    """Make the group's grid once and run every cell on it (in a worker process); never raises.
+
+    ``keys`` name the cells in progress events sent to ``sink`` (a queue, or a callable here).
+    """
     from csfc_core.drivers.pipeline import run_job
+    from csfc_core.drivers.progress import Events
     from csfc_core.drivers.steps import make_grid, prepare
 
+    events = [Events(sink, key) for key in (keys or [j.name for j in jobs])]
     registry = default_registry()
     clock = time.perf_counter()
     try:
         setup = prepare(jobs[0], registry)
-        grid = make_grid(setup, registry)
+        grid = make_grid(setup, registry, lambda d, t, m="": events[0].step(d, t, f"grid: {m}"))
     except Exception as exc:  # the whole group fails, the table goes on
         seconds = time.perf_counter() - clock
-        return [_failed(exc, seconds, jobs[0].source) for _ in jobs]
+        failed = [_failed(exc, seconds, jobs[0].source) for _ in jobs]
+        for e, outcome in zip(events, failed):
+            e.done(outcome.row["status"], seconds)
+        return failed
     grid_seconds = time.perf_counter() - clock
     outcomes = []
-    for job in jobs:
+    for job, e in zip(jobs, events):
         clock = time.perf_counter()
         try:
             # The setup is shared; the path and later stages read the cell's own job from it.
             reuse = (dataclasses.replace(setup, job=job), grid, grid_seconds)
-            result = run_job(job, registry, verify=True, reuse=reuse)
+            result = run_job(job, registry, verify=True, reuse=reuse, progress=e.step)
         except Exception as exc:
             outcomes.append(_failed(exc, grid_seconds + time.perf_counter() - clock, job.source))
+            e.done(outcomes[-1].row["status"], outcomes[-1].timing["compute_s"])
             continue
         row = {"status": row_status(result.report), **row_metrics(result.report)}
         timing = {k: float(v) for k, v in result.timing.items()}
         timing["compute_s"] = grid_seconds + time.perf_counter() - clock
         files = {name: data for name, data in result.outputs.files.items() if name != "timing.json"}
         outcomes.append(Outcome(row, files, timing))
+        e.done(row["status"], timing["compute_s"])
     return outcomes
 
 
-def _run_groups(groups: list[list[Job]], workers: int) -> list[list[Outcome]]:
-    if workers <= 1 or len(groups) <= 1:
-        return [run_group(g) for g in groups]
-    results: list[list[Outcome]] = []
-    with ProcessPoolExecutor(max_workers=min(workers, len(groups))) as pool:
-        futures = [pool.submit(run_group, g) for g in groups]
-        for group, future in zip(groups, futures):
-            try:
-                results.append(future.result())
-            except Exception as exc:  # the worker died (e.g. out of memory): its cells fail
-                results.append([_failed(exc, 0.0) for _ in group])
-    return results
+def _run_groups(groups: list[list[Job]], workers: int, progress=None, keys: list[list[str]] | None = None) -> list[list[Outcome]]:
+    """Every group's outcomes, in group order; ``progress`` (:class:`~csfc_core.drivers.progress.CellProgress`)
+    is shown the cells' events as they come."""
+    from csfc_core.drivers.progress import CellProgress
+
+    progress = progress or CellProgress(None, 0)
+    keys = keys or [[j.name for j in g] for g in groups]
+    with progress:
+        if workers <= 1 or len(groups) <= 1:
+            return [run_group(g, k, progress) for g, k in zip(groups, keys)]
+        import multiprocessing
+
+        results: list[list[Outcome]] = []
+        with multiprocessing.Manager() as manager, ProcessPoolExecutor(max_workers=min(workers, len(groups))) as pool:
+            sink = manager.Queue()
+            futures = [pool.submit(run_group, g, k, sink) for g, k in zip(groups, keys)]
+            progress.drain(sink, lambda: all(f.done() for f in futures))
+            for group, names, future in zip(groups, keys, futures):
+                try:
+                    results.append(future.result())
+                except Exception as exc:  # the worker died (e.g. out of memory): its cells fail
+                    results.append([_failed(exc, 0.0) for _ in group])
+                    for name, outcome in zip(names, results[-1]):
+                        progress(("done", name, outcome.row["status"], 0.0))
+        return results
 
 
-def lower_bound_of(job: Job, registry: Registry) -> dict[str, Any] | None:
+def lower_bound_of(job: Job, registry: Registry, setup=None) -> dict[str, Any] | None:
     """The job's lower bound on the path length (``csfc_core.stages.bound``), or None if it cannot be had."""
     from csfc_core.stages.bound import lower_bound
     from csfc_core.drivers.steps import prepare
 
-    setup = prepare(job, registry)
+    setup = setup or prepare(job, registry)
     try:
         return lower_bound(setup.strip, setup.region)
     except CsfcError:
         return None
+
+
+def matrix_asked(job: Job, cells: list[Cell], surface=None, region=None) -> dict[str, str]:
+    """What a compare asks: the job's parameters, with the matrix in place of its grid and path."""
+    from csfc_core.output.summary import asked
+
+    what = asked(job, surface, region)
+    grids = list(dict.fromkeys(c.grid for c in cells))
+    strategies = list(dict.fromkeys(c.strategy for c in cells))
+    what["grid and path"] = f"grids {', '.join(grids)} x strategies {', '.join(strategies)} ({len(cells)} cells)"
+    return what
+
+
+def verdicts(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """How many cells (points) passed, and the status of every one that did not."""
+    passed = [r["folder"] for r in rows if str(r.get("status", "")).split(":")[0] == "pass"]
+    return {
+        "passed": len(passed),
+        "of": len(rows),
+        "not_passed": {r["folder"]: r.get("status") for r in rows if r["folder"] not in passed},
+    }
 
 
 def run_compare(
@@ -300,11 +368,18 @@ def run_compare(
     started = time.perf_counter()
     cells = matrix(job, registry, grids, strategies)
     jobs = cell_jobs(job, registry, cells)
-    bound = lower_bound_of(job, registry)  # bad input (surface, cutter) fails here, before any cell runs
+    from csfc_core.drivers.steps import prepare
+
+    setup = prepare(job, registry)  # bad input (surface, cutter) fails here, before any cell runs
+    bound = lower_bound_of(job, registry, setup)
+    what = matrix_asked(job, cells, setup.surface, setup.region)
     workers = worker_count(processes or job["compare"]["processes"])
     keys = list(dict.fromkeys(grid_key(j) for j in jobs))
     members = [[i for i, j in enumerate(jobs) if grid_key(j) == key] for key in keys]
-    group_outcomes = _run_groups([[jobs[i] for i in idx] for idx in members], workers)
+    from csfc_core.drivers.progress import CellProgress
+
+    group_outcomes = _run_groups([[jobs[i] for i in idx] for idx in members], workers, CellProgress(console, len(cells)),
+                                 [[cells[i].folder for i in idx] for idx in members])
     outcomes: list[Outcome | None] = [None] * len(cells)
     for idx, got in zip(members, group_outcomes):
         for i, outcome in zip(idx, got):
@@ -326,17 +401,24 @@ def run_compare(
         for name, data in outcome.files.items():
             outputs.add(f"{cell.folder}/{name}", data)
 
-    summary = {"job": job.name, "lower_bound": bound, "cells": rows, "matrix": {"grids": list(dict.fromkeys(c.grid for c in cells)), "strategies": list(dict.fromkeys(c.strategy for c in cells))}}
+    summary = {
+        "asked": what,
+        "verdict": verdicts(rows),
+        "job": job.name,
+        "lower_bound": bound,
+        "cells": rows,
+        "matrix": {"grids": list(dict.fromkeys(c.grid for c in cells)), "strategies": list(dict.fromkeys(c.strategy for c in cells))},
+    }
     outputs.add("compare.json", json_bytes(summary))
-    outputs.add("compare.md", markdown(job.name, rows, bound))
-    outputs.add("compare.csv", csv_text(rows))
+    outputs.add("compare.md", markdown(job.name, rows, bound, asked=what))
+    outputs.add("compare.csv", csv_text(rows, asked=what))
     chart = _chart(job.name, rows, bound)
     outputs.add("compare_lengths.png", chart)
-    outputs.add("report.html", _html(job.name, rows, bound, outputs.files))
+    outputs.add("report.html", _html(job.name, rows, bound, outputs.files, what))
     outputs.add("timing.json", json_bytes({"cells": timing, "wall_s": time.perf_counter() - started}))
     outputs.commit(out)
     if console is not None:
-        print_table(console, job.name, rows, bound, timing)
+        print_table(console, job.name, rows, bound, timing, asked=what)
     return rows
 
 
@@ -363,15 +445,44 @@ def _bound_line(bound: dict[str, Any] | None) -> str:
     return f"Lower bound on path length (integral of dA / w_max): {bound['lower_bound_mm']:.1f} mm."
 
 
-def markdown(name: str, rows: list[dict[str, Any]], bound: dict[str, Any] | None, title: str = "csfc compare") -> str:
-    cols = _columns(rows)
-    lines = [f"# {title}: {name}", "", _bound_line(bound), ""]
-    lines.append("| " + " | ".join(h for _, h in cols) + " |")
-    lines.append("|" + "---|" * len(cols))
+def _verdict_lines(rows: list[dict[str, Any]], what: str = "cells") -> list[str]:
+    v = verdicts(rows)
+    lines = [f"{v['passed']} of {v['of']} {what} passed."]
+    lines += [f"- {folder}: {status}" for folder, status in v["not_passed"].items()]
+    return lines
+
+
+def _md_table(columns: list[tuple[str, str]], rows: list[dict[str, Any]]) -> list[str]:
+    lines = ["| " + " | ".join(h for _, h in columns) + " |", "|" + "---|" * len(columns)]
     for r in rows:
-        cells = [_fmt(r.get(key)) for key, _ in cols]
-        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
-    lines += ["", "Computation times are in timing.json (they differ between runs, the other files do not)."]
+        lines.append("| " + " | ".join(_fmt(r.get(k)).replace("|", "\\|") for k, _ in columns) + " |")
+    return lines
+
+
+def markdown(
+    name: str,
+    rows: list[dict[str, Any]],
+    bound: dict[str, Any] | None,
+    title: str = "csfc compare",
+    *,
+    asked: Mapping[str, str] | None = None,
+    columns: list[tuple[str, str]] | None = None,
+    what: str = "cells",
+) -> str:
+    """compare.md (sweep.md): what was asked, the verdicts, the table, what its columns measure,
+    and the diagnostics in a collapsed details block."""
+    cols = columns or _columns(rows)
+    lines = [f"# {title}: {name}", ""]
+    if asked:
+        lines += ["## What was asked", ""] + [f"- {k}: {v}" for k, v in asked.items()] + [""]
+    lines += ["## Verdict", ""] + _verdict_lines(rows, what) + [""]
+    lines += ["## Results", ""]
+    if bound is not None or columns is None:
+        lines += [_bound_line(bound), ""]
+    lines += _md_table(cols, rows) + [""] + [f"- {n}" for n in NOTES]
+    lines += ["", "<details><summary>Details: internal diagnostics</summary>", ""]
+    lines += _md_table([("folder", "folder"), *DIAGNOSTIC_COLUMNS], rows)
+    lines += ["", "</details>", "", "Computation times are in timing.json (they differ between runs, the other files do not)."]
     return "\n".join(lines) + "\n"
 
 
@@ -383,9 +494,17 @@ def _csv_value(value: Any) -> str:
     return str(value)
 
 
-def csv_text(rows: list[dict[str, Any]], columns: list[tuple[str, str]] | None = None) -> str:
-    keys = [k for k, _ in (columns or _columns(rows))]
+def csv_text(
+    rows: list[dict[str, Any]], columns: list[tuple[str, str]] | None = None, *, asked: Mapping[str, str] | None = None
+) -> str:
+    """The table as CSV: ``#`` lines first (what was asked, the verdicts; spreadsheets and
+    ``pandas.read_csv(comment="#")`` skip them), then one row per cell with its diagnostics."""
+    keys = [k for k, _ in (columns or _columns(rows))] + [k for k, _ in DIAGNOSTIC_COLUMNS]
     buf = io.StringIO()
+    for k, v in (asked or {}).items():
+        buf.write(f"# {k}: {v}\n")
+    v = verdicts(rows)
+    buf.write(f"# verdict: {v['passed']} of {v['of']} passed\n")
     writer = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
     for r in rows:
@@ -393,18 +512,46 @@ def csv_text(rows: list[dict[str, Any]], columns: list[tuple[str, str]] | None =
     return buf.getvalue()
 
 
-#: Short headings for the terminal, where width is scarce.
-SHORT = {
-    "path_length_mm": "length (mm)",
-    "ratio_to_bound": "/ bound",
-    "machining_time_s": "time (s)",
-    "max_scallop_mm": "max scallop",
-    "p99_scallop_mm": "p99 scallop",
-    "max_gouge_mm": "max gouge",
-    "uncut_fraction": "uncut",
-    "paper_mm": "paper (mm)",
-    "ratio_to_paper": "/ paper",
-}
+def read_csv(text: str) -> list[dict[str, str]]:
+    """The rows of a compare.csv / sweep.csv (the ``#`` lines skipped)."""
+    return list(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
+
+
+#: The terminal's table: (key, heading, format); the label column (cell or point) comes first.
+TERMINAL = [
+    ("status", "verdict", lambda v: str(v).split(":")[0]),
+    ("path_length_mm", "CC\nlength\nmm", lambda v: f"{v:.1f}"),
+    ("cl_feed_length_mm", "CL\nfeed\nmm", lambda v: f"{v:.1f}"),
+    ("machining_time_s", "time\nmin", lambda v: f"{v / 60:.1f}"),
+    ("max_scallop_mm", "max\nscallop\nmm", lambda v: f"{v:.3f}"),
+    ("p99_scallop_mm", "p99\nscallop\nmm", lambda v: f"{v:.3f}"),
+    ("max_gouge_mm", "max\ngouge\nmm", lambda v: f"{v:.4f}"),
+    ("uncut_fraction", "uncut\n%", lambda v: f"{100 * v:.2f}"),
+]
+
+
+def terminal_table(labels: list[str], rows: list[dict[str, Any]], timing: Mapping[str, Any], label: str = "cell"):
+    """A rich table that reads at 80 columns: labels stacked over lines, short headings that wrap,
+    numbers never folded; the reasons of a failed verdict go under the table, not in it."""
+    from rich import box
+    from rich.table import Table
+
+    table = Table(box=box.SIMPLE_HEAD, padding=0, pad_edge=False)
+    body = []
+    for text, r in zip(labels, rows):
+        cells = [fmt(r[key]) if r.get(key) is not None else "-" for key, _, fmt in TERMINAL]
+        if not ran(r):
+            cells[0] = "error"
+        seconds = timing.get(r["folder"], {}).get("compute_s")
+        body.append([text, *cells, f"{seconds:.0f}" if seconds is not None else ""])
+    headings = [label, *(h for _, h, _ in TERMINAL), "run\ns"]
+    for k, heading in enumerate(headings):
+        # Never narrower than its longest word or value: headings wrap between words, numbers never fold.
+        words = [w for line in [heading, *(b[k] for b in body)] for w in line.replace("\n", " ").split()]
+        table.add_column(heading, justify="left" if k == 0 else "right", min_width=max(map(len, words), default=1))
+    for b in body:
+        table.add_row(*b)
+    return table
 
 
 def print_table(
@@ -415,28 +562,26 @@ def print_table(
     timing: dict[str, Any],
     columns: list[tuple[str, str]] | None = None,
     title: str = "csfc compare",
+    *,
+    asked: Mapping[str, str] | None = None,
+    labels: list[str] | None = None,
+    label: str = "cell",
 ) -> None:
-    """The rich table on the terminal: the file columns (without the folder) plus computation times."""
-    from rich.table import Table
-
-    heading = f"{title}: {name}"
-    if bound:
-        heading += f" (lower bound {bound['lower_bound_mm']:.1f} mm)"
-    table = Table()
-    cols = [c for c in (columns or _columns(rows)) if c[0] not in ("folder", "status")]
-    for key, text in cols:
-        table.add_column(SHORT.get(key, text), overflow="fold")
-    table.add_column("compute (s)")
-    table.add_column("status", overflow="fold")
-    for r in rows:
-        seconds = timing.get(r["folder"], {}).get("compute_s")
-        table.add_row(*[_fmt(r.get(key)) for key, _ in cols], _fmt(seconds), str(r.get("status", "")))
-    if not console.is_terminal:  # piped: do not squeeze the table into 80 columns
+    """The terminal's report: what was asked, the table (see :func:`terminal_table`), the verdicts
+    with their reasons. Piped output is the same text, never squeezed below 80 columns."""
+    if not console.is_terminal or console.width < 80:
         from rich.console import Console
 
-        console = Console(file=console.file, width=200, highlight=False)
-    console.print(heading, markup=False)
-    console.print(table)
+        console = Console(file=console.file, width=80, highlight=False, soft_wrap=False)
+    console.print(f"{title}: {name}", markup=False)
+    for k, v in (asked or {}).items():
+        console.print(f"  {k}: {v}", markup=False)
+    if bound:
+        console.print(f"  lower bound on the CC path length: {bound['lower_bound_mm']:.1f} mm", markup=False)
+    labels = labels or [f"{r['grid']}\n{r['strategy']}" for r in rows]
+    console.print(terminal_table(labels, rows, timing, label))
+    for line in _verdict_lines(rows, "cells" if label == "cell" else "points"):
+        console.print(line, markup=False)
 
 
 def _chart(name: str, rows: list[dict[str, Any]], bound: dict[str, Any] | None) -> bytes:
@@ -452,18 +597,24 @@ def _chart(name: str, rows: list[dict[str, Any]], bound: dict[str, Any] | None) 
     )
 
 
-def _html(name: str, rows: list[dict[str, Any]], bound: dict[str, Any] | None, files: Mapping[str, bytes]) -> str:
-    from csfc_core.output.report_html import table_page
+def _html(name: str, rows: list[dict[str, Any]], bound: dict[str, Any] | None, files: Mapping[str, bytes],
+          asked: Mapping[str, str] | None = None) -> str:
+    from csfc_core.output.report_html import CAPTIONS, table_page
 
     images = [("path lengths and estimated machining times", files["compare_lengths.png"])]
     seen_grids: set[bytes] = set()
     for r in rows:
-        for picture in ("grid.png", "toolpath.png", "scallop.png"):
+        for picture in PICTURES:
             data = files.get(f"{r['folder']}/{picture}")
-            if data is None or (picture == "grid.png" and data in seen_grids):
+            if data is None or (picture.startswith("grid.") and data in seen_grids):
                 continue  # cells sharing a grid show it once
-            if picture == "grid.png":
+            if picture.startswith("grid."):
                 seen_grids.add(data)
-            images.append((f"{r['folder']}: {picture}", data))
-    intro = f"Job {name}. {_bound_line(bound)} Each cell's own report is in its folder (report.html, report.json)."
-    return table_page(f"csfc compare: {name}", _columns(rows), rows, intro=intro, images=images)
+            images.append((f"{r['folder']}: {CAPTIONS.get(picture, picture)}", data))
+    intro = f"{_bound_line(bound)} Each cell's own report is in its folder (report.html, report.json)."
+    return table_page(f"csfc compare: {name}", _columns(rows), rows, intro=intro, images=images, asked=asked,
+                      notes=NOTES, diagnostics=DIAGNOSTIC_COLUMNS)
+
+
+#: A cell's pictures, in the order the compare page shows them.
+PICTURES = ("grid.svg", "grid.png", "toolpath.svg", "toolpath.png", "scallop.svg", "scallop.png")

@@ -151,6 +151,9 @@ def run_job(
             state.report.get("kinematics"),
         )
     state.report["job"] = job.name
+    from csfc_core.output.summary import asked
+
+    state.report["asked"] = asked(job, state.surface, state.region)
     _finish(state)
     return state
 

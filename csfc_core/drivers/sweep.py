@@ -49,7 +49,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from csfc_core.drivers.compare import COLUMNS, Outcome, csv_text, failed_row, ran, row_metrics, row_status, worker_count
+from csfc_core.drivers.compare import (
+    COLUMNS,
+    DIAGNOSTIC_COLUMNS,
+    NOTES,
+    Outcome,
+    csv_text,
+    failed_row,
+    markdown,
+    ran,
+    row_metrics,
+    row_status,
+    verdicts,
+    worker_count,
+)
 from csfc_core.drivers.pipeline import stage_names
 from csfc_core.contracts.errors import InputError, NotAvailableError
 from csfc_core.contracts.job import CORE_SECTIONS, Job, load_job, load_job_text, read_toml_file, validate_job
@@ -211,15 +224,25 @@ def point_job(sweep: Sweep, values: tuple[Any, ...], registry: Registry) -> Job:
 
 
 # ------------------------------------------------------------------ running
-def run_point(job: Job, until: str, plots: bool, bound: bool) -> Outcome:
-    """Run one point (in a worker process or on a Dask worker); never raises."""
+def run_point(job: Job, until: str, plots: bool, bound: bool, key: str | None = None, sink: Any = None) -> Outcome:
+    """Run one point (in a worker process or on a Dask worker); never raises. Progress events
+    (:mod:`csfc_core.drivers.progress`) named ``key`` go to ``sink`` when given."""
+    from csfc_core.drivers.progress import Events
+
+    events = Events(sink, key or job.name)
+    outcome = _run_point(job, until, plots, bound, events)
+    events.done(outcome.row["status"], outcome.timing["compute_s"])
+    return outcome
+
+
+def _run_point(job: Job, until: str, plots: bool, bound: bool, events) -> Outcome:
     from csfc_core.drivers.pipeline import run_job
     from csfc_core.contracts.registry import default_registry
 
     clock = time.perf_counter()
     try:
         registry = default_registry()
-        result = run_job(job, registry, until=until, verify=True, plots=plots)
+        result = run_job(job, registry, until=until, verify=True, plots=plots, progress=events.step)
         row = {"status": row_status(result.report), **row_metrics(result.report)}
         if until == "grid":
             row.pop("path_length_mm", None)
@@ -252,22 +275,35 @@ def _dask_client(dask: Any):
         raise InputError(f"cannot connect to the Dask scheduler: {exc}", field="--dask") from None
 
 
-def _run_points(sweep: Sweep, dask: Any, processes: int) -> list[Outcome]:
+def _run_points(sweep: Sweep, dask: Any, processes: int, progress=None) -> list[Outcome]:
+    from csfc_core.drivers.progress import CellProgress
+
+    progress = progress or CellProgress(None, 0)
     jobs = sweep.points
     s = sweep.settings
-    args = ([s["until"]] * len(jobs), [s["plots"]] * len(jobs), [s["bound"]] * len(jobs))
-    if dask is not None:
-        client, owned = _dask_client(dask)
-        try:
-            futures = client.map(run_point, jobs, *args, pure=False)
-            return client.gather(futures)
-        finally:
-            if owned:
-                client.close()
-    if processes <= 1 or len(jobs) <= 1:
-        return [run_point(j, *a) for j, *a in zip(jobs, *args)]
-    with ProcessPoolExecutor(max_workers=min(processes, len(jobs))) as pool:
-        return list(pool.map(run_point, jobs, *args))
+    keys = [f"{k:03d}" for k in range(len(jobs))]
+    args = ([s["until"]] * len(jobs), [s["plots"]] * len(jobs), [s["bound"]] * len(jobs), keys)
+    with progress:
+        if dask is not None:
+            client, owned = _dask_client(dask)
+            try:
+                futures = client.map(run_point, jobs, *args, pure=False)
+                outcomes = client.gather(futures)
+                for key, outcome in zip(keys, outcomes):
+                    progress(("done", key, outcome.row["status"], outcome.timing.get("compute_s", 0.0)))
+                return outcomes
+            finally:
+                if owned:
+                    client.close()
+        if processes <= 1 or len(jobs) <= 1:
+            return [run_point(j, *a, sink=progress) for j, *a in zip(jobs, *args)]
+        import multiprocessing
+
+        with multiprocessing.Manager() as manager, ProcessPoolExecutor(max_workers=min(processes, len(jobs))) as pool:
+            sink = manager.Queue()
+            futures = [pool.submit(run_point, j, *a, sink=sink) for j, *a in zip(jobs, *args)]
+            progress.drain(sink, lambda: all(f.done() for f in futures))
+            return [f.result() for f in futures]
 
 
 def run_sweep(
@@ -283,7 +319,10 @@ def run_sweep(
     ``dask`` is a scheduler address (``tcp://host:8786``) or a ``distributed.Client``.
     """
     started = time.perf_counter()
-    outcomes = _run_points(sweep, dask, worker_count(processes or sweep.settings["processes"]))
+    from csfc_core.drivers.progress import CellProgress
+
+    outcomes = _run_points(sweep, dask, worker_count(processes or sweep.settings["processes"]),
+                           CellProgress(console, len(sweep.points), "points"))
     rows, timing, outputs = [], {}, OutputSet()
     for index, (values, outcome) in enumerate(zip(sweep.values(), outcomes)):
         folder = f"{index:03d}"
@@ -296,38 +335,40 @@ def run_sweep(
             outputs.add(f"{folder}/{name}", data)
     columns = [("index", "index")] + [(p.name, p.name) for p in sweep.parameters] + RESULT_COLUMNS + [("folder", "folder")]
     name = Path(sweep.source).stem
+    what = sweep_asked(sweep)
     summary = {
+        "asked": what,
+        "verdict": verdicts(rows),
         "sweep": name,
         "job": sweep.job.name,
         "parameters": {p.name: {"key": p.path, "values": list(p.values)} for p in sweep.parameters},
         "rows": rows,
     }
     outputs.add("sweep.json", json_bytes(summary))
-    outputs.add("sweep.md", _markdown(name, sweep, rows, columns))
-    outputs.add("sweep.csv", csv_text(rows, columns))
+    outputs.add("sweep.md", markdown(name, rows, None, "csfc sweep", asked=what, columns=columns, what="points"))
+    outputs.add("sweep.csv", csv_text(rows, columns, asked=what))
     outputs.add("sweep.png", _plot(sweep, rows))
     from csfc_core.output.report_html import table_page
 
     intro = f"Sweep {name} of job {sweep.job.name}: {len(rows)} points. Each point's files are in its folder."
-    outputs.add("report.html", table_page(f"csfc sweep: {name}", columns, rows, intro=intro, images=[("sweep", outputs.files["sweep.png"])]))
+    caption = "CC path length and estimated machining time of every point against the swept parameter"
+    outputs.add("report.html", table_page(f"csfc sweep: {name}", columns, rows, intro=intro, images=[(caption, outputs.files["sweep.png"])],
+                                          asked=what, notes=NOTES, diagnostics=DIAGNOSTIC_COLUMNS))
     outputs.add("timing.json", json_bytes({"points": timing, "wall_s": time.perf_counter() - started}))
     outputs.commit(out)
     if console is not None:
-        _print(console, name, rows, columns, timing)
+        _print(console, name, sweep, rows, timing, what)
     return rows
 
 
-def _markdown(name: str, sweep: Sweep, rows, columns) -> str:
-    from csfc_core.drivers.compare import _fmt
+def sweep_asked(sweep: Sweep) -> dict[str, str]:
+    """What a sweep asks: the base job's parameters, and the swept values in place of theirs."""
+    from csfc_core.output.summary import asked
 
-    swept = ", ".join(f"{p.name} ({p.path})" for p in sweep.parameters)
-    lines = [f"# csfc sweep: {name}", "", f"Base job: {sweep.job.name}; parameters: {swept}.", ""]
-    lines.append("| " + " | ".join(h for _, h in columns) + " |")
-    lines.append("|" + "---|" * len(columns))
-    for r in rows:
-        lines.append("| " + " | ".join(_fmt(r.get(k)).replace("|", "\\|") for k, _ in columns) + " |")
-    lines += ["", "Computation times are in timing.json (they differ between runs, the other files do not)."]
-    return "\n".join(lines) + "\n"
+    what = asked(sweep.job)
+    what["swept"] = "; ".join(f"{p.path} = {', '.join(map(str, p.values))}" for p in sweep.parameters) + (
+        f" ({len(sweep.points)} points, until {sweep.settings['until']})")
+    return what
 
 
 def _numeric(values: tuple[Any, ...]) -> bool:
@@ -356,10 +397,11 @@ def _plot(sweep: Sweep, rows: list[dict[str, Any]]) -> bytes:
     return sweep_lines_png(x.name, series, title=f"csfc sweep: {sweep.job.name}")
 
 
-def _print(console: Any, name: str, rows, columns, timing) -> None:
+def _print(console: Any, name: str, sweep: Sweep, rows, timing, what) -> None:
     from csfc_core.drivers.compare import print_table
 
-    print_table(console, name, rows, None, timing, columns=columns, title="csfc sweep")
+    labels = [f"{r['folder']}\n" + "\n".join(f"{p.name}={r[p.name]}" for p in sweep.parameters) for r in rows]
+    print_table(console, name, rows, None, timing, title="csfc sweep", asked=what, labels=labels, label="point")
 
 
 __all__ = ["ALIASES", "Parameter", "Sweep", "load_sweep", "point_job", "run_point", "run_sweep"]

@@ -28,11 +28,26 @@ th, td { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: left; vertica
 th { background: #f0f0f0; } td.num { text-align: right; font-variant-numeric: tabular-nums; }
 figure { margin: 1em 0; } figcaption { font-size: 0.9em; color: #555; }
 img { max-width: 100%; height: auto; border: 1px solid #ddd; }
-.bad { color: #a00; }
+.bad { color: #a00; } .good { color: #070; }
+details { margin-top: 2em; } summary { cursor: pointer; font-weight: bold; }
 """
 
+#: Captions of the pictures a run writes (file name -> what it shows).
+CAPTIONS = {
+    "grid.png": "The grid: cutter-contact nodes on the part's x, y (mm), z as contours.",
+    "grid.svg": "The grid: cutter-contact nodes on the part's x, y (mm), z as contours.",
+    "toolpath.png": "The tool path on the part's x, y (mm), z as contours; a 3-D view with tool-axis vectors "
+    "at intervals and the approach, retract and linking moves.",
+    "toolpath.svg": "The tool path on the part's x, y (mm), z as contours; a 3-D view with tool-axis vectors "
+    "at intervals and the approach, retract and linking moves.",
+    "scallop.png": "Scallop height left by virtual machining on the part's x, y (mm); the colour scale covers "
+    "the measured range with the tolerance marked, the maximum is marked.",
+    "scallop.svg": "Scallop height left by virtual machining on the part's x, y (mm); the colour scale covers "
+    "the measured range with the tolerance marked, the maximum is marked.",
+}
+
 #: Report sections of a run, in the order the page shows them.
-RUN_SECTIONS = ("verdict", "grid", "path", "orientation", "kinematics", "cl_path", "machining_time", "programs", "verification")
+RUN_SECTIONS = ("verdict", "estimate", "grid", "path", "orientation", "kinematics", "cl_path", "machining_time", "programs", "verification")
 
 
 def esc(value: Any) -> str:
@@ -91,13 +106,39 @@ def records_table(records: Sequence[Mapping[str, Any]]) -> str:
     return table(keys, [[r.get(k) for k in keys] for r in records])
 
 
-def image(png: bytes, caption: str) -> str:
-    """A figure with the PNG embedded as a data URI."""
-    data = base64.b64encode(png).decode("ascii")
+def is_svg(data: bytes) -> bool:
+    head = data[:200].lstrip()
+    return head.startswith(b"<svg") or (head.startswith(b"<?xml") and b"<svg" in data[:1000])
+
+
+def image(picture: bytes, caption: str) -> str:
+    """A figure with the picture (PNG or SVG) embedded as a data URI and its caption under it."""
+    data = base64.b64encode(picture).decode("ascii")
+    mime = "image/svg+xml" if is_svg(picture) else "image/png"
     return (
-        f'<figure><img alt="{esc(caption)}" src="data:image/png;base64,{data}">'
+        f'<figure><img alt="{esc(caption)}" src="data:{mime};base64,{data}">'
         f"<figcaption>{esc(caption)}</figcaption></figure>"
     )
+
+
+def details(title: str, *parts: str) -> str:
+    """A collapsed section (internal diagnostics): closed until the reader opens it."""
+    return f"<details><summary>{esc(title)}</summary>{''.join(parts)}</details>"
+
+
+def asked_section(asked: Mapping[str, Any]) -> str:
+    """What was asked: the job's parameters, one row each."""
+    return section("what was asked", table(["", ""], list(asked.items())))
+
+
+def verdict_section(verdict: Mapping[str, Any] | None) -> str:
+    """The verdict in words: pass, fail or unverified, and every reason."""
+    if not verdict:
+        return section("verdict", "<p>no verdict: the run did not get that far</p>")
+    status = verdict["status"]
+    style = "good" if status == "pass" else "bad" if status == "fail" else ""
+    reasons = "".join(f"<li>{esc(r)}</li>" for r in verdict.get("reasons", []))
+    return section("verdict", f'<p class="{style}"><b>{esc(status)}</b></p>' + (f"<ul>{reasons}</ul>" if reasons else ""))
 
 
 def section(title: str, *parts: str) -> str:
@@ -116,57 +157,37 @@ def html_page(title: str, parts: Sequence[str], intro: str = "") -> str:
     )
 
 
-def _pngs(files: Mapping[str, bytes]) -> list[tuple[str, bytes]]:
-    return [(name, data) for name, data in sorted(files.items()) if name.endswith(".png")]
+def _pictures(files: Mapping[str, bytes]) -> list[tuple[str, bytes]]:
+    return [(name, data) for name, data in sorted(files.items()) if name.endswith((".png", ".svg"))]
 
 
 # --------------------------------------------------------------------- pages
-def summary_rows(report: Mapping[str, Any]) -> list[tuple[str, Any]]:
-    """The headline figures of a run report (whatever stages ran)."""
-    rows: list[tuple[str, Any]] = []
-    g, p, t, v = (report.get(k) or {} for k in ("grid", "path", "machining_time", "verification"))
-    verdict = report.get("verdict")
-    if verdict:
-        reasons = "; ".join(verdict.get("reasons", []))
-        rows.append(("verdict", verdict["status"] + (f": {reasons}" if reasons else "")))
-    if g:
-        rows += [("grid generator", g.get("generator")), ("grid nodes", g.get("nodes"))]
-    if p:
-        rows += [
-            ("path strategy", p.get("strategy")),
-            ("cutting length (mm)", p.get("cutting_length_mm")),
-            ("turns", p.get("turns")),
-            ("retracts", p.get("retracts")),
-        ]
-    if t:
-        rows.append(("estimated machining time (s)", t.get("total_s")))
-    if v.get("status") == "done":
-        rows += [
-            ("max scallop (mm)", v.get("max_scallop_mm")),
-            ("p99 scallop (mm)", v.get("p99_scallop_mm")),
-            ("scallop tolerance (mm)", v.get("scallop_tolerance_mm")),
-            ("max gouge (mm)", v.get("max_gouge_mm")),
-            ("uncut fraction", v.get("uncut_fraction")),
-        ]
-    elif v:
-        rows.append(("verification", v.get("status")))
-    return rows
-
-
 def report_page(title: str, report: Mapping[str, Any], files: Mapping[str, bytes]) -> str:
-    """A run's page from its report dict and its files (every ``*.png`` is embedded)."""
-    parts = [section("summary", table(["", "value"], summary_rows(report)))]
+    """A run's page: what was asked, the verdict, the figures with units, the pictures with captions,
+    then every report section in a collapsed "details" section."""
+    from csfc_core.output.summary import figures
+
+    parts = []
+    if report.get("asked"):
+        parts.append(asked_section(report["asked"]))
+    parts.append(verdict_section(report.get("verdict")))
+    rows = figures(report)
+    if rows:
+        parts.append(section("figures", table(["figure", "value", "what it measures"], rows)))
+    pictures = [image(data, f"{CAPTIONS.get(name, name)} ({name})") for name, data in _pictures(files)]
+    if pictures:
+        parts.append(section("pictures", *pictures))
+    diagnostics = []
     for key in RUN_SECTIONS:
         value = report.get(key)
-        if not value:
+        if not value or key == "verdict":
             continue
         if isinstance(value, list) and all(isinstance(v, Mapping) for v in value):
-            parts.append(section(key, records_table(value)))
+            diagnostics.append(f"<h3>{esc(key)}</h3>" + records_table(value))
         elif isinstance(value, Mapping):
-            parts.append(section(key, dict_table(value)))
-    pictures = [image(data, name) for name, data in _pngs(files)]
-    if pictures:
-        parts.append(section("plots", *pictures))
+            diagnostics.append(f"<h3>{esc(key)}</h3>" + dict_table(value))
+    if diagnostics:
+        parts.append(details("details: every figure of report.json (internal diagnostics included)", *diagnostics))
     return html_page(title, parts)
 
 
@@ -183,15 +204,28 @@ def table_page(
     intro: str = "",
     images: Sequence[tuple[str, bytes]] = (),
     extra: Sequence[str] = (),
+    asked: Mapping[str, Any] | None = None,
+    notes: Sequence[str] = (),
+    diagnostics: Sequence[tuple[str, str]] = (),
 ) -> str:
-    """A page with one results table (``columns``: (key, heading)) and figures (caption, PNG)."""
-    body = table([h for _, h in columns], [[r.get(k) for k, _ in columns] for r in rows])
+    """A page of many runs: what was asked, the verdicts (how many passed, and why the others
+    failed), one results table (``columns``: (key, heading)), notes on its figures, pictures
+    (caption, PNG or SVG) and the diagnostics (``(key, heading)`` columns) collapsed."""
+    parts = [asked_section(asked)] if asked else []
     failed = [r for r in rows if str(r.get("status", "pass")).split(":")[0] not in ("pass", "unverified")]
-    parts = [section("results", body)]
+    passed = sum(1 for r in rows if str(r.get("status", "")).split(":")[0] == "pass")
+    verdict = f'<p class="{"bad" if failed else "good"}"><b>{passed} of {len(rows)} passed</b></p>'
     if failed:
-        notes = "".join(f"<li><b>{esc(r.get('folder', ''))}</b>: {esc(r.get('status'))}</li>" for r in failed)
-        parts.append(section("failures", f'<ul class="bad">{notes}</ul>'))
+        verdict += '<ul class="bad">' + "".join(
+            f"<li><b>{esc(r.get('folder', ''))}</b>: {esc(r.get('status'))}</li>" for r in failed) + "</ul>"
+    parts.append(section("verdict", verdict))
+    body = table([h for _, h in columns], [[r.get(k) for k, _ in columns] for r in rows])
+    parts.append(section("results", body, *(f"<p>{esc(n)}</p>" for n in notes)))
     parts.extend(extra)
     if images:
-        parts.append(section("plots", *(image(data, caption) for caption, data in images)))
+        parts.append(section("pictures", *(image(data, caption) for caption, data in images)))
+    if diagnostics:
+        keys = [("folder", "folder"), *diagnostics]
+        parts.append(details("details: internal diagnostics",
+                             table([h for _, h in keys], [[r.get(k) for k, _ in keys] for r in rows])))
     return html_page(title, parts, intro)
