@@ -222,11 +222,18 @@ def path_stage(state: RunState) -> None:
         **path.metrics(),
         **{k: v for k, v in path.info.items() if isinstance(v, (int, float, str, bool))},
     }
+    draw_path(state)
+
+
+def draw_path(state: RunState) -> None:
+    """toolpath.png of the path as it stands: the CC path after the path stage, redrawn after the
+    kinematics stage with the tool axes and the approach, retract and linking moves."""
     if state.plots:
         from csfc_core.output import plots
 
-        title = f"{job.name}: {job.plugin_name('grid')} + {job.plugin_name('path')}"
-        state.outputs.add("toolpath.png", plots.path_png(state.surface, state.region, path, title=title))
+        job = state.job
+        title = f"{job.name}: {job.plugin_name('grid')} grid + {job.plugin_name('path')} path"
+        state.outputs.replace("toolpath.png", plots.path_png(state.surface, state.region, state.path, title=title))
 
 
 def orient_stage(state: RunState) -> None:
@@ -274,6 +281,7 @@ def kinematics_stage(state: RunState) -> None:
     state.report["kinematics"] = {"machine": kin.machine.name, "chain": kin.machine.chain, **kin_report,
                                   "rotary": rotary_report(state.path, state.joints, kin, job), "approach": approach}
     _describe_cl_path(state)
+    draw_path(state)
 
 
 def rotary_report(path: Toolpath, joints: np.ndarray, kin: Kinematics, job: Job) -> dict[str, Any]:

@@ -113,6 +113,11 @@ class OutputSet:
             raise ValueError(f"output {name!r} written twice")
         self.files[name] = data
 
+    def replace(self, name: str, data: bytes | str) -> None:
+        """Add ``name``, or replace it (a picture redrawn by a later stage)."""
+        self.files.pop(name, None)
+        self.add(name, data)
+
     def add_json(self, name: str, obj: Any) -> None:
         self.add(name, json_bytes(obj))
 

@@ -1,4 +1,4 @@
-"""PNG pictures of grids and paths, in (u, v) and on the surface (paper Figs. 9, 11, 12).
+"""PNG pictures of grids, paths and scallop maps, on the part's x, y in mm (paper Figs. 9, 11, 12).
 
 matplotlib is imported lazily and forced onto the non-interactive Agg backend;
 PNGs are written without timestamps so the same job gives the same bytes.
@@ -28,16 +28,22 @@ def _pyplot():
     return plt
 
 
+#: Colours of a written picture: plots have few, and a palette PNG is a third of an RGBA one.
+PALETTE_COLOURS = 256
+
+
 def _png(fig) -> bytes:
+    """The figure as a palette PNG (no timestamp: the same figure gives the same bytes)."""
+    from PIL import Image
+
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
+    fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
     _pyplot().close(fig)
-    return buf.getvalue()
-
-
-def _draw_region(ax, region: "Region") -> None:
-    for loop in region.boundary_curves():
-        ax.plot(loop[:, 0], loop[:, 1], color="black", lw=1.2)
+    image = Image.open(io.BytesIO(buf.getvalue())).convert("RGB")
+    small = image.quantize(colors=PALETTE_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    out = io.BytesIO()
+    small.save(out, format="PNG", optimize=True)
+    return out.getvalue()
 
 
 def _grid_lines(grid: "Grid"):
@@ -57,73 +63,226 @@ def _segments(A: np.ndarray, B: np.ndarray, keep: np.ndarray) -> np.ndarray:
     return np.stack([A[keep], B[keep]], axis=1)
 
 
+#: Samples per side of the surface grid drawn as z contours under the plan views.
+_CONTOUR_SAMPLES = 60
+
+
+def part_xyz(surface: "Surface", region: "Region", samples: int = _CONTOUR_SAMPLES):
+    """The part's x, y, z (mm) on a ``samples`` x ``samples`` grid over the region's (u, v) box,
+    NaN outside the region (for the z contours of the plan views)."""
+    u0, v0, u1, v1 = region.bounds
+    U, V = np.meshgrid(np.linspace(u0, u1, samples), np.linspace(v0, v1, samples), indexing="ij")
+    P = np.asarray(surface.point(U, V), dtype=float)
+    inside = region.contains(U.ravel(), V.ravel()).reshape(U.shape)
+    Z = np.where(inside, P[..., 2], np.nan)
+    return P[..., 0], P[..., 1], Z
+
+
+def plan_axes(ax, surface: "Surface", region: "Region") -> None:
+    """A plan view on the part's x, y (mm): equal scale, the region's outline, z as labelled contours."""
+    X, Y, Z = part_xyz(surface, region)
+    if np.isfinite(Z).any() and np.nanmax(Z) - np.nanmin(Z) > 1e-9:
+        lines = ax.contour(X, Y, Z, levels=8, colors="0.55", linewidths=0.5)
+        ax.clabel(lines, fontsize=6, fmt="z %.3g")
+    for loop in region.boundary_curves():
+        P = np.asarray(surface.point(loop[:, 0], loop[:, 1]), dtype=float)
+        ax.plot(P[:, 0], P[:, 1], color="black", lw=1.2)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+
+
 def grid_png(surface: "Surface", region: "Region", grid: "Grid", title: str = "") -> bytes:
-    """Two panels: the grid in (u, v) over the region, and on the surface in 3-D."""
+    """``grid.png``: :func:`grid_figure` as a PNG."""
+    return _png(grid_figure(surface, region, grid, title))
+
+
+def grid_figure(surface: "Surface", region: "Region", grid: "Grid", title: str = ""):
+    """Two panels: the grid on the part's x, y (mm) with z contours, and on the surface in 3-D."""
     plt = _pyplot()
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
     from matplotlib.collections import LineCollection
 
     along_xi, along_eta = _grid_lines(grid)
-    P = grid.nodes()
     S = surface.point(grid.U, grid.V)
     fig = plt.figure(figsize=(11, 5))
     ax = fig.add_subplot(1, 2, 1)
-    segs = np.concatenate([_segments(P[:-1, :], P[1:, :], along_xi), _segments(P[:, :-1], P[:, 1:], along_eta)])
-    ax.add_collection(LineCollection(segs, colors="tab:blue", linewidths=0.5))
-    _draw_region(ax, region)
-    ax.set_aspect("equal")
-    ax.set_xlabel("u")
-    ax.set_ylabel("v")
-    ax.set_title(f"grid in (u, v): {grid.node_shape[0]} x {grid.node_shape[1]} nodes")
-    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
     segs3 = np.concatenate([_segments(S[:-1, :], S[1:, :], along_xi), _segments(S[:, :-1], S[:, 1:], along_eta)])
+    ax.add_collection(LineCollection(segs3[..., :2], colors="tab:blue", linewidths=0.5))
+    plan_axes(ax, surface, region)
+    ax.set_title(f"grid on the part: {grid.node_shape[0]} x {grid.node_shape[1]} nodes", fontsize=10)
+    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
     ax3.add_collection(Line3DCollection(segs3, colors="tab:blue", linewidths=0.4))
     _limits3d(ax3, S.reshape(-1, 3))
-    ax3.set_title("grid on the surface (mm)")
+    ax3.set_title("grid on the surface (mm)", fontsize=10)
     fig.suptitle(title)
-    return _png(fig)
+    return fig
+
+
+#: How each kind of move is drawn: (label, colour, line style).
+MOVE_STYLES = {
+    MoveKind.FEED: ("cutting", "tab:blue", "solid"),
+    MoveKind.PLUNGE: ("approach", "tab:green", "solid"),
+    MoveKind.RETRACT: ("retract", "tab:orange", "solid"),
+    MoveKind.RAPID: ("rapid / link", "tab:red", "dashed"),
+}
+
+
+def _moves(ax, P: np.ndarray, kinds: np.ndarray, collection, width: float) -> list:
+    """One line collection per kind of move (the kind of the point a segment arrives at); legend handles."""
+    from matplotlib.lines import Line2D
+
+    seg = np.stack([P[:-1], P[1:]], axis=1)
+    ok = np.all(np.isfinite(seg), axis=(1, 2))
+    handles = []
+    for kind, (label, colour, style) in MOVE_STYLES.items():
+        keep = ok & (kinds[1:] == kind)
+        if not keep.any():
+            continue
+        ax.add_collection(collection(seg[keep], colors=colour, linewidths=width, linestyles=style))
+        handles.append(Line2D([], [], color=colour, linestyle=style, label=f"{label} ({int(keep.sum())})"))
+    return handles
+
+
+def tool_axes_at_intervals(path: "Toolpath", count: int = 40) -> np.ndarray:
+    """Indices of about ``count`` cutting points evenly spaced along the path's length, where the
+    3-D view draws the tool axis."""
+    P = path.tips if path.tips is not None else path.points
+    feed = np.flatnonzero((path.kinds == MoveKind.FEED) & np.all(np.isfinite(P), axis=1))
+    if feed.size == 0:
+        return feed
+    step = np.linalg.norm(np.diff(P[feed], axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(step)])
+    marks = np.linspace(0.0, s[-1], min(count, feed.size))
+    return np.unique(feed[np.clip(np.searchsorted(s, marks), 0, feed.size - 1)])
 
 
 def path_png(surface: "Surface", region: "Region", path: "Toolpath", title: str = "") -> bytes:
-    """Two panels: the path in (u, v) and on the surface; rapid moves dashed red."""
+    """``toolpath.png``: :func:`path_figure` as a PNG."""
+    return _png(path_figure(surface, region, path, title))
+
+
+def path_figure(surface: "Surface", region: "Region", path: "Toolpath", title: str = ""):
+    """Two panels: the CC path on the part's x, y (mm) with z contours, and the tool tip's path in
+    3-D with the tool axis drawn at intervals; every kind of move in its own style, in a legend."""
     plt = _pyplot()
-    fig = plt.figure(figsize=(11, 5))
-    ax = fig.add_subplot(1, 2, 1)
-    uv = path.uv
-    feed = path.kinds[1:] == MoveKind.FEED
-    seg_uv = np.stack([uv[:-1], uv[1:]], axis=1)
     from matplotlib.collections import LineCollection
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
-    ok = feed & np.all(np.isfinite(seg_uv), axis=(1, 2))
-    ax.add_collection(LineCollection(seg_uv[ok], colors="tab:blue", linewidths=0.6))
-    _draw_region(ax, region)
-    ax.set_aspect("equal")
-    ax.set_xlabel("u")
-    ax.set_ylabel("v")
-    ax.set_title(f"path in (u, v): {len(path)} points")
+    fig = plt.figure(figsize=(12, 5.2))
+    ax = fig.add_subplot(1, 2, 1)
+    handles = _moves(ax, path.points[:, :2], path.kinds, LineCollection, 0.6)
+    plan_axes(ax, surface, region)
+    ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85)
+    ax.set_title(f"CC path on the part: {len(path)} points", fontsize=10)
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
     P = path.tips if path.tips is not None else path.points
-    seg = np.stack([P[:-1], P[1:]], axis=1)
-    ax3.add_collection(Line3DCollection(seg[feed], colors="tab:blue", linewidths=0.5))
-    if np.any(~feed):
-        ax3.add_collection(Line3DCollection(seg[~feed], colors="tab:red", linewidths=0.5, linestyles="dashed"))
-    _limits3d(ax3, P)
-    ax3.set_title("path on the surface (mm)")
+    handles = _moves(ax3, P, path.kinds, Line3DCollection, 0.5)
+    half = _limits3d(ax3, P)
+    if path.axes is not None and path.tips is not None:
+        from matplotlib.lines import Line2D
+
+        at = tool_axes_at_intervals(path)
+        tips, axes = P[at], path.axes[at] * (0.15 * half)
+        ax3.add_collection(Line3DCollection(np.stack([tips, tips + axes], axis=1), colors="tab:purple", linewidths=0.9))
+        handles.append(Line2D([], [], color="tab:purple", label=f"tool axis ({len(at)} poses)"))
+    ax3.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.85)
+    ax3.set_title("tool tip path (mm)" + (" and tool axis" if path.tips is not None else ""), fontsize=10)
     fig.suptitle(title)
-    return _png(fig)
+    return fig
 
 
-def _limits3d(ax, P: np.ndarray) -> None:
+def _limits3d(ax, P: np.ndarray) -> float:
+    """Equal scales on the three axes around ``P``, labelled in mm; returns the half range (mm)."""
     P = P[np.all(np.isfinite(P), axis=1)]
     lo, hi = P.min(axis=0), P.max(axis=0)
     centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-9)
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_zlim(centre[2] - half, centre[2] + half)
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_zlabel("z")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    return half
+
+
+def scallop_map_png(*args, **kwargs) -> bytes:
+    """``scallop.png``: :func:`scallop_map_figure` as a PNG."""
+    return _png(scallop_map_figure(*args, **kwargs))
+
+
+def scallop_map_figure(
+    X: np.ndarray,
+    Y: np.ndarray,
+    Z: np.ndarray,
+    values: np.ndarray,
+    tolerance: float,
+    *,
+    gouge_tolerance: float,
+    title: str = "",
+    peak: tuple[float, float, float] | None = None,
+):
+    """The scallop map on the part's x, y (mm): ``values`` (remaining material, mm; NaN outside,
+    +inf uncut) on the sample grid ``X``, ``Y``, z as contours of ``Z``. The colour scale covers the
+    measured range (and the tolerance ``h``, marked on it): viridis up to ``h``, red above; gouges
+    blue, uncut grey; the highest scallop is marked and labelled."""
+    plt = _pyplot()
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    h = float(tolerance)
+    values = np.asarray(values, float)
+    finite = np.isfinite(values)
+    if peak is None and finite.any():
+        k = np.unravel_index(np.argmax(np.where(finite, values, -np.inf)), values.shape)
+        peak = (float(X[k]), float(Y[k]), float(values[k]))
+    top = max(float(values[finite].max()) if finite.any() else 0.0, h, peak[2] if peak else 0.0) * 1.0001
+    bottom = min(float(values[finite].min()) if finite.any() else 0.0, 0.0)
+    cmap, norm = _scallop_colours(plt, h, bottom, top)
+    fig = plt.figure(figsize=(7.5, 6.0))
+    ax = fig.add_subplot()
+    shown = np.ma.masked_invalid(np.where(values < -gouge_tolerance, np.nan, values))
+    ok = np.isfinite(X) & np.isfinite(Y)
+    Xf, Yf = np.where(ok, X, np.nanmean(X)), np.where(ok, Y, np.nanmean(Y))
+    mesh = ax.pcolormesh(Xf, Yf, shown, cmap=cmap, norm=norm, shading="nearest", rasterized=True)
+    for mask, colour in ((values < -gouge_tolerance, _GOUGE), (np.isposinf(values), _UNCUT)):
+        if mask.any():
+            ax.pcolormesh(Xf, Yf, np.ma.masked_where(~mask, np.ones_like(values)), cmap=ListedColormap([colour]),
+                          shading="nearest", rasterized=True)
+    Zm = np.where(np.isnan(values), np.nan, Z)
+    if np.isfinite(Zm).any() and np.nanmax(Zm) - np.nanmin(Zm) > 1e-9:
+        lines = ax.contour(Xf, Yf, Zm, levels=8, colors="0.15", linewidths=0.5, alpha=0.6)
+        ax.clabel(lines, fontsize=6, fmt="z %.3g")
+    if peak is not None:
+        ax.plot(peak[0], peak[1], marker="x", color="black", markersize=10, mew=2)
+        ax.annotate(f"max {peak[2]:.4f} mm\nat x {peak[0]:.1f}, y {peak[1]:.1f}", peak[:2], xytext=(8, 8),
+                    textcoords="offset points", fontsize=8, bbox={"boxstyle": "round", "fc": "white", "alpha": 0.8})
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_title(title or "remaining material (scallop height)", fontsize=9)
+    bar = fig.colorbar(mesh, ax=ax)
+    bar.set_label(f"scallop height (mm); black line: tolerance h = {h:g} mm")
+    bar.ax.axhline(h, color="k", linewidth=2.0)
+    handles = [Patch(color=_GOUGE, label=f"gouge > {gouge_tolerance:g} mm"), Patch(color=_UNCUT, label="uncut")]
+    ax.legend(handles=handles, loc="lower right", fontsize=7, framealpha=0.8)
+    return fig
+
+
+_GOUGE = (0.12, 0.35, 0.95, 1.0)
+_UNCUT = (0.6, 0.6, 0.6, 1.0)
+
+
+def _scallop_colours(plt, h: float, bottom: float, top: float):
+    """Viridis from ``bottom`` up to the tolerance ``h``, a red ramp from ``h`` to ``top``."""
+    from matplotlib.colors import ListedColormap, Normalize
+
+    n_below = min(256, max(1, int(round(256 * (h - bottom) / (top - bottom)))))
+    n_above = 256 - n_below
+    below = plt.get_cmap("viridis")(np.linspace(0.0, 1.0, n_below))
+    above = np.column_stack([np.linspace(0.85, 0.55, n_above), np.linspace(0.25, 0.0, n_above),
+                             np.linspace(0.2, 0.05, n_above), np.ones(n_above)])
+    return ListedColormap(np.vstack([below, above])), Normalize(bottom, top)
 
 
 def compare_bars_png(

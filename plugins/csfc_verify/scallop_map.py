@@ -1,23 +1,54 @@
-"""Colour map of the remaining material over the region, as PNG bytes.
+"""Colour map of the remaining material on the part's x, y (mm), as PNG bytes.
 
-Scallop height runs from 0 (dark) to 1.5 h (bright); samples above the
-tolerance are drawn on a red scale, gouges in blue and uncut samples in
-grey. The image is drawn with matplotlib's Agg canvas (no pyplot state) and
-saved without the software tag, so the same input gives the same bytes.
+The scale covers the measured range and the tolerance h (marked on the bar):
+viridis up to h, a red ramp above it; gouges blue, uncut samples grey; z as
+contours; the highest scallop (the verifier's sharpened maximum) marked and
+labelled. Large sample grids are reduced by blocks for the picture, keeping
+each block's highest value (a peak is never averaged away) and its gouges.
+The drawing is :func:`csfc_core.output.plots.scallop_map_png`; the same input
+gives the same bytes.
 """
 
 from __future__ import annotations
 
-import io
+import warnings
 
 import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-_GOUGE = (0.12, 0.35, 0.95, 1.0)
-_UNCUT = (0.6, 0.6, 0.6, 1.0)
-_OUTSIDE = (1.0, 1.0, 1.0, 0.0)
+#: Largest number of cells per side of the picture's grid.
+MAX_CELLS = 360
+
+
+def _block_reduce(a: FloatArray, f: int, how) -> FloatArray:
+    """``how`` over f x f blocks of ``a`` (padded with NaN)."""
+    nu, nv = a.shape
+    pu, pv = -(-nu // f) * f, -(-nv // f) * f
+    padded = np.full((pu, pv), np.nan)
+    padded[:nu, :nv] = a
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN blocks (outside the region) stay NaN
+        return how(padded.reshape(pu // f, f, pv // f, f), axis=(1, 3))
+
+
+def picture_grid(u: FloatArray, v: FloatArray, grid: FloatArray, gouge_tolerance: float):
+    """The sample grid reduced to at most :data:`MAX_CELLS` per side: block centres in (u, v) and
+    each block's highest value, or a gouge value where the block has a gouge."""
+    f = max(1, -(-max(grid.shape) // MAX_CELLS))
+    if f == 1:
+        return u, v, grid
+    top = _block_reduce(grid, f, np.nanmax)
+    low = _block_reduce(grid, f, np.nanmin)
+    top = np.where(low < -gouge_tolerance, low, top)
+    return _centres(u, f), _centres(v, f), top
+
+
+def _centres(x: FloatArray, f: int) -> FloatArray:
+    n = -(-len(x) // f) * f
+    padded = np.concatenate([x, x[-1] + (x[1] - x[0] if len(x) > 1 else 1.0) * np.arange(1, n - len(x) + 1)])
+    return padded.reshape(-1, f).mean(axis=1)
 
 
 def scallop_png(
@@ -28,11 +59,14 @@ def scallop_png(
     *,
     gouge_tolerance: float = 1e-3,
     title: str = "",
+    surface=None,
+    peak: tuple[float, float, float] | None = None,
 ) -> bytes:
-    """PNG of the remaining-material grid ``grid`` (nu, nv) over ``u`` x ``v``.
+    """PNG of the remaining-material grid ``grid`` (nu, nv) over ``u`` x ``v``, drawn on the
+    ``surface``'s x, y (mm; without a surface, x = u and y = v).
 
     ``grid`` holds NaN outside the region and +inf where uncut (the verifier's
-    convention).
+    convention); ``peak`` = (u, v, height) is the maximum to mark (default: the grid's).
 
     Examples
     --------
@@ -42,42 +76,16 @@ def scallop_png(
     >>> png[:8] == b"\\x89PNG\\r\\n\\x1a\\n"
     True
     """
-    from matplotlib import colormaps
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.cm import ScalarMappable
-    from matplotlib.colors import ListedColormap, Normalize
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Patch
+    from csfc_core.output.plots import scallop_map_png
 
-    h = float(tolerance)
-    top = 1.5 * h
-    # Below h: viridis; from h to 1.5 h: a red ramp, so "out of tolerance" reads at a glance.
-    below = colormaps["viridis"](np.linspace(0.0, 1.0, 200))
-    above = np.column_stack([np.linspace(0.85, 0.55, 100), np.linspace(0.25, 0.0, 100), np.linspace(0.2, 0.05, 100), np.ones(100)])
-    cmap = ListedColormap(np.vstack([below, above]))
-    norm = Normalize(0.0, top)
-
-    values = np.asarray(grid, float)
-    rgba = cmap(norm(np.clip(np.nan_to_num(values, nan=0.0, posinf=0.0), 0.0, top)))
-    rgba[values < -gouge_tolerance] = _GOUGE
-    rgba[np.isposinf(values)] = _UNCUT
-    rgba[np.isnan(values)] = _OUTSIDE
-
-    du = (u[1] - u[0]) if len(u) > 1 else 1.0
-    dv = (v[1] - v[0]) if len(v) > 1 else 1.0
-    extent = (u[0] - du / 2, u[-1] + du / 2, v[0] - dv / 2, v[-1] + dv / 2)
-    fig = Figure(figsize=(7.0, 6.0), dpi=100)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    ax.imshow(np.transpose(rgba, (1, 0, 2)), origin="lower", extent=extent, aspect="auto", interpolation="nearest")
-    ax.set_xlabel("u")
-    ax.set_ylabel("v")
-    ax.set_title(title or "remaining material (scallop height)", fontsize=10)
-    bar = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax)
-    bar.set_label("scallop height (mm)")
-    bar.ax.axhline(h, color="k", linewidth=1.0)
-    handles = [Patch(color=_GOUGE, label="gouge"), Patch(color=_UNCUT, label="uncut")]
-    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.8)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return buf.getvalue()
+    u, v, values = picture_grid(np.asarray(u, float), np.asarray(v, float), np.asarray(grid, float), gouge_tolerance)
+    U, V = np.meshgrid(u, v, indexing="ij")
+    if surface is not None:
+        P = np.asarray(surface.point(U, V), dtype=float)
+        X, Y, Z = P[..., 0], P[..., 1], P[..., 2]
+        at = None if peak is None else np.asarray(surface.point(peak[0], peak[1]), dtype=float).ravel()
+        peak_xy = None if at is None else (float(at[0]), float(at[1]), float(peak[2]))
+    else:
+        X, Y, Z = U, V, np.zeros_like(U)
+        peak_xy = peak
+    return scallop_map_png(X, Y, Z, values, tolerance, gouge_tolerance=gouge_tolerance, title=title, peak=peak_xy)

@@ -90,19 +90,24 @@ class Verification:
     tolerance: float
     gouge_tolerance: float
     extra: dict[str, Any] = field(default_factory=dict)
+    #: The part surface, to draw the map on its x, y (mm).
+    surface: Any = None
 
     def grid(self) -> FloatArray:
         """s* on the (nu, nv) sample grid, NaN outside the region."""
         return self.samples.to_grid(self.remaining)
 
     def png(self, title: str = "") -> bytes:
-        """The scallop-height colour map over the region in (u, v)."""
+        """The scallop-height colour map on the part's x, y (mm), the reported maximum marked."""
         r = self.report
         text = title or (
             f"scallop: max {r['max_scallop_mm']:.4f}, p99 {r['p99_scallop_mm']:.4f} mm (h = {self.tolerance:g})"
             f"  gouge {r['max_gouge_mm']:.4f} mm  uncut {100 * r['uncut_fraction']:.2f} %"
         )
-        return scallop_png(self.samples.u, self.samples.v, self.grid(), self.tolerance, gouge_tolerance=self.gouge_tolerance, title=text)
+        at = r.get("max_scallop_at_uv")
+        peak = (at[0], at[1], r["max_scallop_mm"]) if at is not None and np.isfinite(r["max_scallop_mm"]) else None
+        return scallop_png(self.samples.u, self.samples.v, self.grid(), self.tolerance, gouge_tolerance=self.gouge_tolerance,
+                           title=text, surface=self.surface, peak=peak)
 
 
 def _weighted_quantile(values: FloatArray, weights: FloatArray, q: float) -> float:
@@ -449,4 +454,5 @@ class NBufferVerifier(Verifier):
         found = _locate(request, job, measured)
         request.progress(job.total, job.total, "virtual machining done")
         report = _report(self.name, job, measured, found, clock)
-        return Verification(report, job.samples, measured.remaining.s, job.h, job.opts["gouge_tolerance"])
+        return Verification(report, job.samples, measured.remaining.s, job.h, job.opts["gouge_tolerance"],
+                            surface=request.surface)
