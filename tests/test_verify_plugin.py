@@ -56,7 +56,7 @@ def test_colour_map_png_is_deterministic():
     assert first[:8] == b"\x89PNG\r\n\x1a\n" and first == second
     from PIL import Image
 
-    assert Image.open(io.BytesIO(first)).size == (750, 600)  # 7.5 x 6 in at 100 dpi
+    assert Image.open(io.BytesIO(first)).size == (660, 530)  # 6.6 x 5.3 in at 100 dpi
 
 
 def test_progress_reaches_the_total():

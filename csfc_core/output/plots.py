@@ -30,17 +30,20 @@ def _pyplot():
 
 #: Colours of a written picture: plots have few, and a palette PNG is a third of an RGBA one.
 PALETTE_COLOURS = 256
+#: Line drawings (grids, paths, charts) need fewer: a handful of line colours and their antialiasing.
+LINE_COLOURS = 64
 
 
-def _png(fig) -> bytes:
-    """The figure as a palette PNG (no timestamp: the same figure gives the same bytes)."""
+def _png(fig, colours: int = LINE_COLOURS) -> bytes:
+    """The figure as a palette PNG of ``colours`` colours (no timestamp: the same figure gives
+    the same bytes)."""
     from PIL import Image
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
     _pyplot().close(fig)
     image = Image.open(io.BytesIO(buf.getvalue())).convert("RGB")
-    small = image.quantize(colors=PALETTE_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    small = image.quantize(colors=colours, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
     out = io.BytesIO()
     small.save(out, format="PNG", optimize=True)
     return out.getvalue()
@@ -105,7 +108,7 @@ def grid_figure(surface: "Surface", region: "Region", grid: "Grid", title: str =
 
     along_xi, along_eta = _grid_lines(grid)
     S = surface.point(grid.U, grid.V)
-    fig = plt.figure(figsize=(11, 5))
+    fig = plt.figure(figsize=(10, 4.6))
     ax = fig.add_subplot(1, 2, 1)
     segs3 = np.concatenate([_segments(S[:-1, :], S[1:, :], along_xi), _segments(S[:, :-1], S[:, 1:], along_eta)])
     ax.add_collection(LineCollection(segs3[..., :2], colors="tab:blue", linewidths=0.5))
@@ -169,7 +172,7 @@ def path_figure(surface: "Surface", region: "Region", path: "Toolpath", title: s
     from matplotlib.collections import LineCollection
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
-    fig = plt.figure(figsize=(12, 5.2))
+    fig = plt.figure(figsize=(10.5, 4.6))
     ax = fig.add_subplot(1, 2, 1)
     handles = _moves(ax, path.points[:, :2], path.kinds, LineCollection, 0.6)
     plan_axes(ax, surface, region)
@@ -208,7 +211,7 @@ def _limits3d(ax, P: np.ndarray) -> float:
 
 def scallop_map_png(*args, **kwargs) -> bytes:
     """``scallop.png``: :func:`scallop_map_figure` as a PNG."""
-    return _png(scallop_map_figure(*args, **kwargs))
+    return _png(scallop_map_figure(*args, **kwargs), PALETTE_COLOURS)
 
 
 def scallop_map_figure(
@@ -239,7 +242,7 @@ def scallop_map_figure(
     top = max(float(values[finite].max()) if finite.any() else 0.0, h, peak[2] if peak else 0.0) * 1.0001
     bottom = min(float(values[finite].min()) if finite.any() else 0.0, 0.0)
     cmap, norm = _scallop_colours(plt, h, bottom, top)
-    fig = plt.figure(figsize=(7.5, 6.0))
+    fig = plt.figure(figsize=(6.6, 5.3))
     ax = fig.add_subplot()
     shown = np.ma.masked_invalid(np.where(values < -gouge_tolerance, np.nan, values))
     ok = np.isfinite(X) & np.isfinite(Y)

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 #: Largest number of cells per side of the picture's grid.
-MAX_CELLS = 360
+MAX_CELLS = 300
 
 
 def _block_reduce(a: FloatArray, f: int, how) -> FloatArray:
