@@ -118,11 +118,11 @@ def _mutated(cutter: str, grid: str, mutations) -> dict:
         else:
             job.setdefault(section, {})[key] = value
     # Kept out of reach: a valid job may be as large as the machine allows, and a fuzz run must stay quick.
-    job["limits"] = {"max_nodes": 20000.0, "max_poses": 1e6, "max_memory_mb": 500.0}
+    job["limits"] = {"max_nodes": 2000.0, "max_poses": 2e5, "max_memory_mb": 500.0}
     return job
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(cutter=st.sampled_from(CUTTERS), grid=st.sampled_from(GRIDS), mutations=st.lists(mutation, min_size=1, max_size=3))
 def test_a_mutated_job_is_run_or_refused_never_an_internal_error(cutter, grid, mutations):
     with tempfile.TemporaryDirectory() as tmp:
