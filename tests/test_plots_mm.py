@@ -13,6 +13,7 @@ from PIL import Image
 from csfc_core.contracts.job import load_job_text
 from csfc_core.contracts.registry import default_registry
 from csfc_core.drivers.pipeline import run_job
+from csfc_core.contracts.model import MoveKind
 from csfc_core.output import plots
 
 #: A 60 x 30 mm plate off the origin (x 10..70, y -5..25): in (u, v) it would be a unit square.
@@ -114,3 +115,12 @@ def test_run_pictures_are_small_palette_pngs(plate_run):
         image = Image.open(io.BytesIO(data))
         assert image.format == "PNG" and image.mode == "P", name
         assert len(data) < 120_000, (name, len(data))
+
+
+def test_the_legends_colours_are_in_the_picture(plate_run):
+    """A palette PNG keeps every colour the legend names, however few pixels have it."""
+    image = Image.open(io.BytesIO(plate_run.outputs.files["toolpath.png"])).convert("RGB")
+    present = {rgb for _, rgb in image.getcolors(maxcolors=1 << 16)}
+    for kind in (MoveKind.FEED, MoveKind.PLUNGE, MoveKind.RETRACT):
+        assert plots._rgb(plots.MOVE_STYLES[kind][1]) in present, plots.MOVE_STYLES[kind][0]
+    assert plots._rgb(plots.TOOL_AXIS_COLOUR) in present

@@ -36,17 +36,30 @@ LINE_COLOURS = 64
 
 def _png(fig, colours: int = LINE_COLOURS) -> bytes:
     """The figure as a palette PNG of ``colours`` colours (no timestamp: the same figure gives
-    the same bytes)."""
+    the same bytes). The colours that carry meaning (moves, tool axis, gouge, uncut) are always
+    in the palette: an adaptive palette alone merges a colour that covers few pixels into its
+    neighbour, and a legend would then name a colour the picture does not show."""
     from PIL import Image
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
     _pyplot().close(fig)
     image = Image.open(io.BytesIO(buf.getvalue())).convert("RGB")
-    small = image.quantize(colors=colours, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    adaptive = image.quantize(colors=colours - len(KEY_COLOURS), method=Image.Quantize.MEDIANCUT,
+                              dither=Image.Dither.NONE)
+    entries = adaptive.getpalette()[: 3 * (colours - len(KEY_COLOURS))]
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(entries + [c for rgb in KEY_COLOURS for c in rgb] + [0] * 3 * (256 - colours))
+    small = image.quantize(palette=palette, dither=Image.Dither.NONE)
     out = io.BytesIO()
     small.save(out, format="PNG", optimize=True)
     return out.getvalue()
+
+
+def _rgb(name) -> tuple[int, int, int]:
+    from matplotlib.colors import to_rgb
+
+    return tuple(int(round(255 * c)) for c in to_rgb(name))  # type: ignore[return-value]
 
 
 def _grid_lines(grid: "Grid"):
@@ -147,6 +160,10 @@ def _moves(ax, P: np.ndarray, kinds: np.ndarray, collection, width: float) -> li
     return handles
 
 
+#: Colour of the tool-axis vectors of the 3-D path view.
+TOOL_AXIS_COLOUR = "tab:purple"
+
+
 def tool_axes_at_intervals(path: "Toolpath", count: int = 40) -> np.ndarray:
     """Indices of about ``count`` cutting points evenly spaced along the path's length, where the
     3-D view draws the tool axis."""
@@ -187,8 +204,8 @@ def path_figure(surface: "Surface", region: "Region", path: "Toolpath", title: s
 
         at = tool_axes_at_intervals(path)
         tips, axes = P[at], path.axes[at] * (0.15 * half)
-        ax3.add_collection(Line3DCollection(np.stack([tips, tips + axes], axis=1), colors="tab:purple", linewidths=0.9))
-        handles.append(Line2D([], [], color="tab:purple", label=f"tool axis ({len(at)} poses)"))
+        ax3.add_collection(Line3DCollection(np.stack([tips, tips + axes], axis=1), colors=TOOL_AXIS_COLOUR, linewidths=0.9))
+        handles.append(Line2D([], [], color=TOOL_AXIS_COLOUR, label=f"tool axis ({len(at)} poses)"))
     ax3.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.85)
     ax3.set_title("tool tip path (mm)" + (" and tool axis" if path.tips is not None else ""), fontsize=10)
     fig.suptitle(title)
@@ -274,6 +291,11 @@ def scallop_map_figure(
 
 _GOUGE = (0.12, 0.35, 0.95, 1.0)
 _UNCUT = (0.6, 0.6, 0.6, 1.0)
+
+#: Colours every picture's palette keeps exactly (see :func:`_png`).
+KEY_COLOURS = tuple(dict.fromkeys(
+    [_rgb(style[1]) for style in MOVE_STYLES.values()] + [_rgb(TOOL_AXIS_COLOUR), _rgb(_GOUGE[:3]), _rgb(_UNCUT[:3]),
+                                                            (0, 0, 0), (255, 255, 255)]))
 
 
 def _scallop_colours(plt, h: float, bottom: float, top: float):
