@@ -92,6 +92,9 @@ def test_table_files_agree(compared):
     assert summary["verdict"]["of"] == 3 and summary["verdict"]["passed"] == sum(r["status"] == "pass" for r in rows)
     for folder, status in summary["verdict"]["not_passed"].items():
         assert f"- {folder}: {status}" in md
+    # The page's budget: 3 MB for Example 1's 15 cells, 200 kB a cell (every picture with a caption).
+    page = (out / "report.html").read_text()
+    assert len(page) <= 200_000 * len(rows) and page.count("<figcaption>") == page.count("<img ")
     timing = json.loads((out / "timing.json").read_text())
     assert set(timing["cells"]) == {r["folder"] for r in rows}
     assert all(t["compute_s"] > 0 for t in timing["cells"].values())

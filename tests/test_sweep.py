@@ -171,5 +171,11 @@ def test_cli_sweep(cli, tmp_path):
     result = cli("sweep", sweep, "--out", tmp_path / "out")
     assert result.code == 0, result
     assert "zigzag" in result.out and "2 point folders" in result.out
+    lines = result.out.splitlines()
+    # Piped: one line per finished point, then what was asked, the table (80 columns), the verdicts.
+    assert [line.split(":")[0] for line in lines[:2]] == ["[1/2] 000", "[2/2] 001"]
+    assert lines[2].startswith("csfc sweep: ") and any(line.startswith("  swept: path.strategy = zigzag, spiral") for line in lines)
+    assert all(len(line) <= 80 for line in lines if not line.startswith(("wrote", "  surface")))
+    assert any(line.endswith("of 2 points passed.") for line in lines)
     rows = json.loads((tmp_path / "out" / "sweep.json").read_text())["rows"]
     assert [r["strategy"] for r in rows] == ["zigzag", "spiral"] and "ratio_to_bound" not in rows[0]

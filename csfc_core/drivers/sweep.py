@@ -400,7 +400,8 @@ def _plot(sweep: Sweep, rows: list[dict[str, Any]]) -> bytes:
 def _print(console: Any, name: str, sweep: Sweep, rows, timing, what) -> None:
     from csfc_core.drivers.compare import print_table
 
-    labels = [f"{r['folder']}\n" + "\n".join(f"{p.name}={r[p.name]}" for p in sweep.parameters) for r in rows]
+    # "name value" wraps between the two where the column is narrow; "name=value" would fold.
+    labels = [f"{r['folder']}\n" + "\n".join(f"{p.name} {r[p.name]}" for p in sweep.parameters) for r in rows]
     print_table(console, name, rows, None, timing, title="csfc sweep", asked=what, labels=labels, label="point")
 
 
