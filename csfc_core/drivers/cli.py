@@ -190,8 +190,8 @@ def _summarise(result, written: list[Path]) -> None:
 
     report = result.report
     for label, text in report["asked"].items():
-        stdout.print(f"{label + ':':15s}{text}", markup=False)
-    stdout.print(f"{'verdict:':15s}{summary(report['verdict'])}", markup=False)
+        stdout.print(f"{label}: {text}", markup=False)
+    stdout.print(f"verdict: {summary(report['verdict'])}", markup=False)  # scripts grep "verdict: pass"
     for label, text, _ in figures(report):
         stdout.print(f"  {label}: {text}", markup=False)
     if "grid" in report:
