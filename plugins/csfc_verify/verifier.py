@@ -101,8 +101,8 @@ class Verification:
         """The scallop-height colour map on the part's x, y (mm), the reported maximum marked."""
         r = self.report
         text = title or (
-            f"scallop: max {r['max_scallop_mm']:.4f}, p99 {r['p99_scallop_mm']:.4f} mm (h = {self.tolerance:g})"
-            f"  gouge {r['max_gouge_mm']:.4f} mm  uncut {100 * r['uncut_fraction']:.2f} %"
+            f"scallop: max {r['max_scallop_mm']:.4f}, p99 {r['p99_scallop_mm']:.4f} mm (h = {self.tolerance:g} mm)\n"
+            f"gouge {r['max_gouge_mm']:.4f} mm, uncut {100 * r['uncut_fraction']:.2f} %"
         )
         at = r.get("max_scallop_at_uv")
         peak = (at[0], at[1], r["max_scallop_mm"]) if at is not None and np.isfinite(r["max_scallop_mm"]) else None
