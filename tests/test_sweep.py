@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from pathlib import Path
@@ -84,8 +83,11 @@ def test_table_files_and_plot(local):
     assert summary["parameters"]["cutter.radius"] == {"key": "cutter.radius", "values": [3.0, 4.0]}
     assert summary["parameters"]["scallop"]["key"] == "tolerance.scallop"
     assert [r["path_length_mm"] for r in summary["rows"]] == [r["path_length_mm"] for r in rows]
-    with open(out / "sweep.csv", newline="") as fh:
-        table = list(csv.DictReader(fh))
+    from csfc_core.drivers.compare import read_csv
+
+    text = (out / "sweep.csv").read_text()
+    table = read_csv(text)
+    assert text.startswith("# job: ") and "# swept: tolerance.scallop = " in text
     assert [float(t["scallop"]) for t in table] == [r["scallop"] for r in rows]
     assert all("compute" not in key for key in table[0])
     assert (out / "sweep.png").read_bytes().startswith(b"\x89PNG")
@@ -169,5 +171,11 @@ def test_cli_sweep(cli, tmp_path):
     result = cli("sweep", sweep, "--out", tmp_path / "out")
     assert result.code == 0, result
     assert "zigzag" in result.out and "2 point folders" in result.out
+    lines = result.out.splitlines()
+    # Piped: one line per finished point, then what was asked, the table (80 columns), the verdicts.
+    assert [line.split(":")[0] for line in lines[:2]] == ["[1/2] 000", "[2/2] 001"]
+    assert lines[2].startswith("csfc sweep: ") and any(line.startswith("  swept: path.strategy = zigzag, spiral") for line in lines)
+    assert all(len(line) <= 80 for line in lines if not line.startswith(("wrote", "  surface")))
+    assert any(line.endswith("of 2 points passed.") for line in lines)
     rows = json.loads((tmp_path / "out" / "sweep.json").read_text())["rows"]
     assert [r["strategy"] for r in rows] == ["zigzag", "spiral"] and "ratio_to_bound" not in rows[0]

@@ -68,6 +68,28 @@ def npz_bytes(**arrays: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
+def check_writable(folder: Path) -> None:
+    """Refuse, before any work, an output folder that cannot be made or written.
+
+    Nothing is created: the nearest existing ancestor must be a writable folder
+    (and ``folder`` itself, if it exists, a folder). :meth:`OutputSet.commit`
+    still reports what only writing can find (a full disk).
+    """
+    from csfc_core.contracts.errors import InputError
+
+    folder = Path(folder)
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        reason = "File exists" if probe == folder else "Not a directory"
+        raise InputError(f"cannot write the results into this folder: {reason}", source=str(folder))
+    if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError("cannot write the results into this folder: Permission denied", source=str(folder))
+
+
 class OutputSet:
     """Files of one run, held in memory until :meth:`commit`.
 
@@ -90,6 +112,11 @@ class OutputSet:
         if name in self.files:
             raise ValueError(f"output {name!r} written twice")
         self.files[name] = data
+
+    def replace(self, name: str, data: bytes | str) -> None:
+        """Add ``name``, or replace it (a picture redrawn by a later stage)."""
+        self.files.pop(name, None)
+        self.add(name, data)
 
     def add_json(self, name: str, obj: Any) -> None:
         self.add(name, json_bytes(obj))
