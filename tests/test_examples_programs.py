@@ -73,3 +73,27 @@ def test_every_example_program_runs_in_rs274_within_the_axis_limits(oriented, ma
         travel = kin.machine.linear_limits_mm
         for col, axis in enumerate("XYZ"):
             assert travel[axis][0] - 1e-9 <= np.nanmin(q[:, col]) and np.nanmax(q[:, col]) <= travel[axis][1] + 1e-9
+
+
+#: Coarse virtual machining for the joint-space runs (1 mm samples, no peak sharpening): the test
+#: is about the motion the program makes, which the deviation measures exactly.
+COARSE = {"spacing": 1.0, "refine_peaks": 0}
+
+
+@pytest.mark.parametrize("machine", sorted(BUILTIN_MACHINES))
+def test_every_example_program_passes_joint_space_verification(oriented, machine):
+    from dataclasses import replace
+
+    from csfc_core.stages.verdict import judge_program
+
+    for name, state in oriented.items():
+        program, run = program_for(state, machine)
+        job = run.job.with_overrides(REGISTRY, verify=COARSE)
+        motion = REGISTRY.load("post", "linuxcnc")().read_motion(program, f"{name}.ngc")
+        report, _ = steps.verify_program_motion(replace(run.setup, job=job), motion, run.kinematics, REGISTRY)
+        # The program's moves, read from its text, are the kinematics stage's rows (start and end
+        # rows added), and their deviation is the one the stage refined within its tolerance.
+        assert report["moves"] == len(run.path) + 2
+        assert report["max_deviation_mm"] <= report["deviation_limit_mm"], f"{name} on {machine}"
+        verdict = judge_program(report, scallop=job.scallop, gouge_limit=job.chord_tolerance)
+        assert verdict["status"] == "pass", f"{name} on {machine}: {verdict['reasons']}"

@@ -302,6 +302,49 @@ class PostRequest:
     safe_height: float = 5.0
 
 
+@dataclass(frozen=True)
+class ProgramMotion:
+    """The moves of a machine program as the controller reads them, for joint-space verification.
+
+    ``positions`` (N, 6) are the modal X, Y, Z (mm) and A, B, C (degrees) after each move, NaN
+    for a word the program has not written yet; ``rapid[k]`` is true when the move arriving at
+    row ``k`` is a rapid; ``lines`` the 1-based source line of each row. Rows start at the first
+    move whose X, Y and Z are all known; moves in machine coordinates (G53, G28 return home) end
+    the program's part-coordinate motion there (they are not rows).
+    """
+
+    positions: FloatArray
+    rapid: NDArray[np.bool_]
+    lines: NDArray[np.int64]
+    source: str = ""
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    def joints(self, letters: tuple[str, str]) -> FloatArray:
+        """``(N, 5)`` X, Y, Z and the rotary words ``letters`` (a machine's, alphabetical).
+
+        Raises InputError when the program moves a rotary axis the machine lacks or never
+        writes one the machine has.
+        """
+        from csfc_core.contracts.errors import InputError
+
+        column = {"A": 3, "B": 4, "C": 5}
+        for letter in "ABC":
+            if letter in letters:
+                unknown = np.flatnonzero(np.isnan(self.positions[:, column[letter]]))
+                if unknown.size:
+                    raise InputError(f"line {int(self.lines[unknown[0]])}: {letter} has no value yet (the machine "
+                                     f"has rotary axes {', '.join(letters)})", source=self.source)
+            else:
+                values = self.positions[:, column[letter]]
+                moved = np.flatnonzero(np.isfinite(values) & (values != 0.0))
+                if moved.size:
+                    raise InputError(f"line {int(self.lines[moved[0]])}: {letter} is programmed but the machine has "
+                                     f"rotary axes {', '.join(letters)}", source=self.source)
+        return self.positions[:, [0, 1, 2, column[letters[0]], column[letters[1]]]].copy()
+
+
 class Postprocessor(Plugin):
     """Writes a program (G-code, CLDATA, DXF...) for one controller dialect."""
 
@@ -320,6 +363,14 @@ class Postprocessor(Plugin):
         from csfc_core.contracts.errors import NotAvailableError
 
         raise NotAvailableError(f"the {self.name} postprocessor cannot read programs back", source=source)
+
+    def read_motion(self, data: bytes, source: str) -> ProgramMotion:
+        """Read a machine program back as the controller's moves (axis words per block), for
+        joint-space verification. Dialects whose controller does not interpolate the program's
+        axis words linearly (or that cannot be read) keep this default, which says so."""
+        from csfc_core.contracts.errors import NotAvailableError
+
+        raise NotAvailableError(f"the {self.name} postprocessor cannot read machine moves back", source=source)
 
 
 # ----------------------------------------------------------------- verifiers

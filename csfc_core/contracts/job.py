@@ -299,6 +299,9 @@ CORE_SECTIONS: dict[str, Section] = {
                 [
                     Option("verifier", STRING, "Verifier plugin name.", "nbuffer"),
                     Option("enabled", BOOLEAN, "Verify at the end of `csfc run` (same as omitting --no-verify).", True),
+                    Option("joint_space", BOOLEAN, "Also machine the motion of the first machine program as its "
+                           "controller makes it (joints interpolated linearly, mapped through the machine's forward "
+                           "kinematics); the verdict includes its scallop, gouge and deviation.", True),
                 ]
             ),
             plugin_key="verifier",

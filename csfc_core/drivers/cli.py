@@ -21,7 +21,7 @@ from rich.console import Console
 
 from csfc_core import __version__
 from csfc_core.contracts.errors import CsfcError, InputError, OutOfToleranceError
-from csfc_core.contracts.interfaces import Progress
+from csfc_core.contracts.interfaces import Postprocessor, Progress
 
 # typer ships (or depends on) click; take its exception classes from typer
 # itself so either layout works.
@@ -271,43 +271,85 @@ def sweep(
 @app.command()
 def verify(
     job: str = typer.Argument(..., help="Job file (TOML) the path was made for, or a built-in example name."),
-    cl: Path = typer.Argument(..., help="CL path (APT CLDATA, e.g. toolpath.cl) to verify."),
+    program: Path = typer.Argument(..., help="CL path (APT CLDATA, e.g. toolpath.cl) or a machine program "
+                                   "(LinuxCNC .ngc, Fanuc .nc) to verify."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write verify.json and scallop.png into this folder."),
 ) -> None:
-    """Machine a CL path virtually and report scallops, gouges and uncut area."""
+    """Machine a CL path, or a program's joint motion on the job's machine, virtually: scallops,
+    gouges, uncut area (and for a program the deviation of its joint moves from the CL moves)."""
     from csfc_core.output.files import OutputSet
     from csfc_core.drivers.steps import prepare, verify_toolpath
+    from csfc_core.stages.verdict import judge, judge_program, summary
 
     try:
-        data = cl.read_bytes()
+        data = program.read_bytes()
     except OSError as exc:
-        raise InputError(f"cannot read CL file: {exc.strerror}", source=str(cl)) from None
+        what = "CL file" if _program_reader(program, _registry()) is None else "program"
+        raise InputError(f"cannot read {what}: {exc.strerror}", source=str(program)) from None
     with _job_file(job) as path:
         loaded = _load(path)
         registry = _registry()
         setup = prepare(loaded, registry)
-        toolpath = registry.load("post", "apt-cl")().read(data, source=str(cl))
+        post = _program_reader(program, registry)
         with progress_bar() as progress:
-            report, png = verify_toolpath(setup, toolpath, registry, progress)
-    h = loaded.scallop
-    stdout.print(
-        f"verified {cl} ({report['verifier']}): max scallop {report['max_scallop_mm']:.4f} mm "
-        f"(p99 {report['p99_scallop_mm']:.4f}, tolerance {h:g}), max gouge {report['max_gouge_mm']:.4f} mm, "
-        f"uncut {100 * report['uncut_fraction']:.2f} %",
-        markup=False,
-    )
-    from csfc_core.stages.verdict import judge, summary
-
-    verdict = judge(report, scallop=h, gouge_limit=loaded.chord_tolerance)
+            if post is None:
+                toolpath = registry.load("post", "apt-cl")().read(data, source=str(program))
+                report, png = verify_toolpath(setup, toolpath, registry, progress)
+                verdict = judge(report, scallop=loaded.scallop, gouge_limit=loaded.chord_tolerance)
+            else:
+                report, png = _verify_program(setup, registry, post, data, str(program), progress)
+                verdict = judge_program(report, scallop=loaded.scallop, gouge_limit=loaded.chord_tolerance)
+    _print_verification(program, report, loaded.scallop)
     stdout.print(f"verdict: {summary(verdict)}", markup=False)
     if out is not None:
         files = OutputSet()
-        kept = {k: v for k, v in report.items() if k not in ("time_s", "pairs_per_second")}
-        files.add_json("verify.json", {**kept, "verdict": verdict})
+        files.add_json("verify.json", {**_without_timing(report), "verdict": verdict})
         if png is not None:
             files.add("scallop.png", png)
         files.commit(out)
     _enforce(verdict)
+
+
+def _program_reader(program: Path, registry):
+    """The postprocessor whose programs end like ``program`` and can be read back as joint moves
+    (None: APT CLDATA)."""
+    suffix = program.suffix.lower()
+    if suffix in (".cl", ".apt", ".cls"):
+        return None
+    for name in registry.names("post"):
+        post = registry.load("post", name)()
+        if name != "apt-cl" and post.extension == suffix and type(post).read_motion is not Postprocessor.read_motion:
+            return post
+    return None
+
+
+def _verify_program(setup, registry, post, data: bytes, source: str, progress):
+    """Joint-space verification of a machine program on the job's machine, and the scallop map."""
+    from csfc_core.drivers.steps import build_kinematics, verify_program_motion
+
+    kin = build_kinematics(setup, registry)
+    motion = post.read_motion(data, source)
+    return verify_program_motion(setup, motion, kin, registry, progress)
+
+
+def _without_timing(report: dict) -> dict:
+    """The report without the keys that measure the machine (verify.json is reproducible)."""
+    drop = ("time_s", "pairs_per_second")
+    return {k: (_without_timing(v) if isinstance(v, dict) else v) for k, v in report.items() if k not in drop}
+
+
+def _print_verification(program: Path, report: dict, h: float) -> None:
+    machined = report.get("verification", report)
+    extra = ""
+    if "max_deviation_mm" in report:
+        extra = (f", joint-space deviation {report['max_deviation_mm']:.4f} mm "
+                 f"(limit {report['deviation_limit_mm']:.4f}, {report['moves']} moves)")
+    stdout.print(
+        f"verified {program} ({machined['verifier']}): max scallop {machined['max_scallop_mm']:.4f} mm "
+        f"(p99 {machined['p99_scallop_mm']:.4f}, tolerance {h:g}), max gouge {machined['max_gouge_mm']:.4f} mm, "
+        f"uncut {100 * machined['uncut_fraction']:.2f} %{extra}",
+        markup=False,
+    )
 
 
 @app.command()

@@ -350,15 +350,55 @@ def post_stage(state: RunState) -> None:
 
 
 def verify_stage(state: RunState) -> None:
-    """Machine the CL path virtually; the report goes into report.json, the map into scallop.png."""
+    """Machine the CL path virtually (the report goes into report.json, the map into scallop.png),
+    then the first machine program's motion as its controller makes it (``[verify] joint_space``)."""
     from csfc_core.stages.verdict import judge
 
     report, png = verify_toolpath(state.setup, state.path, state.registry, state.progress)
     if png is not None:
         state.outputs.add("scallop.png", png)
     state.report["verification"] = report
+    joint = None
+    if state.job["verify"]["joint_space"] and state.kinematics is not None:
+        joint = state.report["joint_space"] = verify_first_program(state)
     state.report["verdict"] = judge(report, scallop=state.job.scallop, gouge_limit=state.job.chord_tolerance,
-                                    kinematics=state.report.get("kinematics"))
+                                    kinematics=state.report.get("kinematics"), joint_space=joint)
+
+
+def verify_first_program(state: RunState) -> dict[str, Any]:
+    """Joint-space verification of the first written program its postprocessor can read back."""
+    from csfc_core.contracts.errors import NotAvailableError
+
+    for entry in state.report.get("programs", []):
+        post = state.registry.load("post", entry["format"])()
+        data = state.outputs.files.get(entry["file"])
+        if entry["format"] == "apt-cl" or data is None:
+            continue
+        try:
+            motion = post.read_motion(data, entry["file"])
+        except NotAvailableError:
+            continue
+        return verify_program_motion(state.setup, motion, state.kinematics, state.registry, state.progress)[0]
+    return {"status": "skipped", "reason": "no machine program that csfc can read back as joint moves"}
+
+
+def verify_program_motion(setup: Setup, motion, kin: Kinematics, registry: Registry,
+                          progress: Progress = no_progress) -> tuple[dict[str, Any], bytes | None]:
+    """Deviation and virtual machining of a program's moves on the job's machine
+    (:mod:`csfc_core.stages.joint_space`): the report and the verifier's scallop map (or None)."""
+    from csfc_core.stages.joint_space import verify_motion
+
+    joints = motion.joints(tuple(getattr(kin, "letters", ("A", "C"))))
+    pictures: list[bytes | None] = []
+
+    def machine(toolpath: Toolpath) -> dict[str, Any]:
+        report, png = verify_toolpath(setup, toolpath, registry, progress)
+        pictures.append(png)
+        return report
+
+    report = verify_motion(machine, kin, joints, motion.rapid, motion.lines, tolerance=setup.job.kinematic_tolerance,
+                           lever=2.0 * setup.cutter.cutter.radius, program=motion.source)
+    return report, pictures[-1]
 
 
 def verify_wanted(state: RunState) -> bool:

@@ -91,8 +91,16 @@ def _midpoints(path: Toolpath, seg: NDArray[np.int_], orienter: OrientationPolic
     on = np.all(np.isfinite(uv), axis=1) & moved
     if np.any(on):
         p = orienter.pose(uv[on], feed[on])
-        points[on], normals[on], feed[on], tips[on], axes[on], lead[on], tilt[on] = (
-            p.points, p.normals, p.feed, p.tips, p.axes, p.lead, p.tilt
+        # Where the tip jumps between the ends (a flat end whose contact crosses its bottom as the
+        # lead turns through zero), the surface pose's tip lands near one end and halving never
+        # converges: there the new point is the middle of the straight CL move (blended axis), which
+        # the CL path already makes, so joint interpolation converges onto it.
+        half = 0.5 * np.linalg.norm(path.tips[b[on]] - path.tips[a[on]], axis=1)
+        between = np.linalg.norm(p.tips - tips[on], axis=1) <= 0.5 * half + 1e-9
+        rows = np.flatnonzero(on)[between]
+        points[rows], normals[rows], feed[rows], tips[rows], axes[rows], lead[rows], tilt[rows] = (
+            p.points[between], p.normals[between], p.feed[between], p.tips[between], p.axes[between],
+            p.lead[between], p.tilt[between],
         )
     return {
         "uv": uv, "points": points, "normals": normals, "feed": feed, "tips": tips,

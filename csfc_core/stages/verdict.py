@@ -64,11 +64,62 @@ def unverified(reason: str, kinematics: Mapping[str, Any] | None = None) -> dict
 
 
 def judge(
-    verification: Mapping[str, Any], *, scallop: float, gouge_limit: float, kinematics: Mapping[str, Any] | None = None
+    verification: Mapping[str, Any], *, scallop: float, gouge_limit: float, kinematics: Mapping[str, Any] | None = None,
+    joint_space: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The verdict on one verification report (keys of the built-in ``nbuffer`` verifier;
-    a third-party verifier that reports only the totals is judged on those) and, when given, the
-    kinematics stage's report (a kinematic error left over its tolerance fails the run)."""
+    a third-party verifier that reports only the totals is judged on those), when given the
+    kinematics stage's report (a kinematic error left over its tolerance fails the run) and the
+    joint-space verification of a program (its scallop, gouge and deviation, :func:`joint_reasons`)."""
+    out = _judge(verification, scallop=scallop, gouge_limit=gouge_limit, kinematics=kinematics)
+    if joint_space and joint_space.get("status") == "done":
+        inner = _judge_joint(joint_space, scallop=scallop, gouge_limit=gouge_limit)
+        reasons = joint_reasons(joint_space) + [f"joint space: {r}" for r in inner["reasons"]]
+        out["reasons"] += reasons
+        out["status"] = "fail" if out["reasons"] else "pass"
+        out["joint_space"] = {**inner["measured"], "max_deviation_mm": float(joint_space["max_deviation_mm"]),
+                              "deviation_limit_mm": float(joint_space["deviation_limit_mm"])}
+    return out
+
+
+def judge_program(joint_space: Mapping[str, Any], *, scallop: float, gouge_limit: float) -> dict[str, Any]:
+    """The verdict on a program alone (``csfc verify JOB PROGRAM``): its joint-space verification's
+    scallop, gouge, uncut area and rapids, and its deviation from the straight CL moves."""
+    out = _judge_joint(joint_space, scallop=scallop, gouge_limit=gouge_limit)
+    out["reasons"] = joint_reasons(joint_space) + out["reasons"]
+    out["status"] = "fail" if out["reasons"] else "pass"
+    out["measured"]["max_deviation_mm"] = float(joint_space["max_deviation_mm"])
+    out["limits"]["deviation_mm"] = float(joint_space["deviation_limit_mm"])
+    return out
+
+
+def _judge_joint(joint_space: Mapping[str, Any], *, scallop: float, gouge_limit: float) -> dict[str, Any]:
+    """The executed motion judged with the kinematic tolerance added to the scallop and gouge limits:
+    the joints may leave the straight CL move by that much (``[tolerance] kinematic``), towards the
+    surface or across the feed, so the motion may cut that much deeper or leave that much more."""
+    allowance = float(joint_space["deviation_limit_mm"])
+    machined = dict(joint_space["verification"])
+    limit = float(machined.get("scallop_limit_mm", (1.0 + DEFAULT_SLACK) * scallop))
+    machined["scallop_limit_mm"] = limit + allowance
+    return _judge(machined, scallop=scallop, gouge_limit=gouge_limit + allowance, allowance=" + kinematic tolerance")
+
+
+def joint_reasons(joint_space: Mapping[str, Any]) -> list[str]:
+    """``joint-space deviation 4.66 mm over the limit 0.101 mm at line 911 of job.ngc (...)``, or nothing."""
+    worst, limit = float(joint_space["max_deviation_mm"]), float(joint_space["deviation_limit_mm"])
+    if worst <= limit:
+        return []
+    return [
+        f"joint-space deviation {worst:.4g} mm over the limit {limit:.4g} mm at line {joint_space['max_deviation_line']} "
+        f"of {joint_space['program']} ({joint_space['moves_over_deviation']} moves over it: the joints interpolated "
+        f"between blocks leave the straight CL move)"
+    ]
+
+
+def _judge(
+    verification: Mapping[str, Any], *, scallop: float, gouge_limit: float, kinematics: Mapping[str, Any] | None = None,
+    allowance: str = "",
+) -> dict[str, Any]:
     judged = verification.get("judged", verification)
     limit = float(verification.get("scallop_limit_mm", (1.0 + DEFAULT_SLACK) * scallop))
     measured = {
@@ -85,13 +136,13 @@ def judge(
     if measured["max_scallop_mm"] > limit:
         reasons.append(
             f"max scallop {measured['max_scallop_mm']:.4g} mm over the limit {limit:.4g} mm "
-            f"(tolerance {scallop:g} mm + sampling slack)"
+            f"(tolerance {scallop:g} mm + sampling slack{allowance})"
         )
     if measured["uncut_samples"]:
         share = float(judged.get("uncut_fraction", 0.0))
         reasons.append(f"{measured['uncut_samples']} samples uncut ({100 * share:.2f} % of the judged area)")
     if measured["max_gouge_mm"] > gouge_limit:
-        reasons.append(f"gouge {measured['max_gouge_mm']:.4g} mm deeper than the chord tolerance {gouge_limit:g} mm")
+        reasons.append(f"gouge {measured['max_gouge_mm']:.4g} mm deeper than the chord tolerance{allowance} {gouge_limit:g} mm")
     if measured["rapids_through_part"]:
         reasons.append(f"{measured['rapids_through_part']} rapid moves through the part")
     if measured["holes_machined_samples"]:

@@ -28,7 +28,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from csfc_core.contracts.interfaces import Postprocessor, PostRequest
+from csfc_core.contracts.interfaces import Postprocessor, PostRequest, ProgramMotion
 
 from ._common import (
     LENGTH_DECIMALS,
@@ -51,6 +51,7 @@ from ._common import (
     word_column,
     words,
 )
+from .rs274_reader import read_rs274
 
 #: Decimals of inverse-time F (1/min) and of G94 F (mm/min).
 INVERSE_TIME_DECIMALS = 5
@@ -98,6 +99,10 @@ class GcodePost(Postprocessor):
     extension: ClassVar[str] = ".ngc"
     angle_decimals: ClassVar[int] = 4
     end_code: ClassVar[str] = "M2"
+
+    def read_motion(self, data: bytes, source: str) -> ProgramMotion:
+        """The program's G0/G1 moves (:func:`csfc_post.rs274_reader.read_rs274`)."""
+        return read_rs274(data, source)
 
     def write(self, request: PostRequest) -> bytes:
         poses = poses_of(request, need_kinematics=True)
