@@ -7,14 +7,15 @@
   segment, TCP off) per built-in machine on a synthetic finishing path, with
   the points a uniform subdivision would add per metre to meet a tolerance
   (sagitta scaling: m = ceil(sqrt(err / tol)) sub-segments).
-* Example 1 through the real stages: orientation poses per second (with the
-  global gouge check), and per machine the points the kinematic-error
-  refinement inserts per metre, the largest joint-interpolation deviation
-  left, the poses held in the singular cone, per rotary axis the largest
-  speed (deg/min, within the machine's limit), total travel and range, and
-  the IK + LinuxCNC rate on that path.
+* Example 1 (CSFC and zigzag) through the real stages, per machine: the points
+  the kinematic-error refinement inserts, the poses held in the singular cone,
+  the unwind retracts, per rotary axis the largest speed (deg/min, within the
+  machine's limit), total travel and range (and the largest speed and total
+  travel over the rotary axes), and the joint-space verification of the
+  written LinuxCNC program: its largest deviation from the CL moves, scallop
+  and gouge of the motion as executed, and its time.
 
-Run: ``python benchmarks/post.py [--sizes 100000 1000000] [--tolerance 0.01]``.
+Run: ``python benchmarks/post.py [--sizes 100000 1000000] [--tolerance 0.01] [--strategies csfc zigzag]``.
 """
 
 from __future__ import annotations
@@ -130,60 +131,66 @@ def kinematic_errors(n: int, tolerance: float) -> dict:
     return report
 
 
-def example1_pipeline(machines: list[str]) -> dict:
-    """Example 1 (``unimodal``, harmonic grid + CSFC): poses per second of the orientation stage
-    (lead, smooth turns, global gouge check), and for each machine the points the kinematic-error
-    refinement really inserts per metre of cutting path, and its inverse kinematics + LinuxCNC rate."""
-    from csfc_core.contracts.job import load_job_text
-    from csfc_core.stages.axis_limits import path_minutes, rotary_motion
-    from csfc_core.stages.kinematic_error import limit_kinematic_error
-    from csfc_orient.gouge_free import Orienter, OrientOptions, orient_path
-    from csfc_core.drivers.steps import make_grid, make_path, prepare
-    from csfc_core.contracts.registry import default_registry
+def example1_pipeline(machines: list[str], strategy: str = "csfc") -> dict:
+    """Example 1 (``unimodal``, harmonic grid + ``strategy``): poses per second of the orientation
+    stage (lead, smooth turns, global gouge check), and for each machine, through the real kinematics
+    and post stages (approach, refinement, cuts for unwinding, LinuxCNC program): the points the
+    kinematic-error refinement inserts, the unwind retracts, per rotary axis the largest speed,
+    total travel and range, and the joint-space verification of the written program (its largest
+    deviation from the CL moves, the scallop and gouge of the motion as executed, and its time)."""
+    import copy
+    from dataclasses import replace
     from pathlib import Path
 
+    from csfc_core.contracts.job import load_job_text
+    from csfc_core.contracts.registry import default_registry
+    from csfc_core.drivers import steps
+    from csfc_core.drivers.pipeline import run_job
+
     registry = default_registry()
-    text = registry.load("example", "unimodal").text
+    text = registry.load("example", "unimodal").text.replace('strategy = "csfc"', f'strategy = "{strategy}"')
     job = load_job_text(text, source="unimodal.toml", base_dir=Path("."), registry=registry, name="unimodal")
-    setup = prepare(job, registry)
-    cc = make_path(setup, make_grid(setup, registry), registry)
-    options = OrientOptions(gouge_tolerance_mm=job.gouge_tolerance)
-    orienter = Orienter(setup.surface, setup.strip, setup.cutter, options, region=setup.region)
-    t0 = time.perf_counter()
-    oriented = orient_path(cc, setup.surface, setup.region, setup.strip, setup.cutter, options, orienter=orienter)
-    orient_s = time.perf_counter() - t0
-    metres = oriented.metrics()["cutting_length_mm"] / 1000.0
-    out = {
-        "cc_points": len(cc),
-        "oriented_poses": len(oriented),
-        "orientation_s": round(orient_s, 3),
-        "orientation_poses_per_s": round(len(oriented) / orient_s),
-        "machines": {},
-    }
+    clock = time.perf_counter()
+    oriented = run_job(job, registry, until="orient", plots=False)
+    out = {"strategy": strategy, "cc_and_cl_stages_s": round(time.perf_counter() - clock, 3),
+           "oriented_poses": len(oriented.path), "machines": {}}
     for name in machines:
-        kin = registry.load("machine", name)().build({"tcp": False, "tool_length": setup.cutter.cutter.length})
-        t0 = time.perf_counter()
-        refined, joints, report = limit_kinematic_error(
-            oriented, kin, orienter, job.kinematic_tolerance, cutter=setup.cutter.cutter, chord=job.chord_tolerance
-        )
-        refine_s = time.perf_counter() - t0
-        minutes = path_minutes(refined.tips, joints, refined.kinds, job["post"], kin.machine)
-        request = PostRequest(refined, setup.cutter.cutter, kin, job["post"], "unimodal")
-        t0 = time.perf_counter()
-        LinuxcncPost().write(request)
-        post_s = time.perf_counter() - t0
+        run = copy.copy(oriented)
+        run.report, run.outputs = copy.deepcopy(oriented.report), copy.deepcopy(oriented.outputs)
+        run.job = job.with_overrides(registry, machine={"model": name})
+        clock = time.perf_counter()
+        steps.kinematics_stage(run)
+        kinematics_s = time.perf_counter() - clock
+        steps.post_stage(run)
+        program = run.outputs.files["unimodal.ngc"]
+        motion = registry.load("post", "linuxcnc")().read_motion(program, "unimodal.ngc")
+        clock = time.perf_counter()
+        joint, _ = steps.verify_program_motion(replace(run.setup, job=run.job), motion, run.kinematics, registry)
+        joint_s = time.perf_counter() - clock
+        k = run.report["kinematics"]
+        machined = joint["verification"]
         out["machines"][name] = {
-            "points_added": report["points_added"],
-            "points_added_per_m": round(report["points_added"] / metres, 2),
-            "max_error_mm": round(report["max_error_mm"], 5),
-            "segments_over_tolerance": report["segments_over_tolerance"],
-            "held_poses": report["held_poses"],
+            "points_added_for_kinematic_error": k["points_added"],
+            "segments_over_tolerance": k["segments_over_tolerance"],
+            "kinematic_tolerance_mm": k["tolerance_mm"],
+            "held_poses": k["held_poses"],
+            "unwind_retracts": k["windup"]["unwind_retracts"],
             "rotary": {
-                letter: {key: round(value, 2) for key, value in motion.items()}
-                for letter, motion in rotary_motion(joints, minutes, kin.machine).items()
+                letter: {key: round(value, 2) for key, value in motion.items()} for letter, motion in k["rotary"].items()
             },
-            "refine_s": round(refine_s, 3),
-            "ik_and_linuxcnc_poses_per_s": round(len(refined) / post_s),
+            "max_rotary_speed_deg_min": round(max(m["max_speed_deg_min"] for m in k["rotary"].values()), 2),
+            "total_rotary_travel_deg": round(sum(m["travel_deg"] for m in k["rotary"].values()), 2),
+            "kinematics_stage_s": round(kinematics_s, 3),
+            "program_moves": joint["moves"],
+            "joint_space": {
+                "max_deviation_mm": round(joint["max_deviation_mm"], 5),
+                "max_axis_deviation_deg": round(joint["max_axis_deviation_deg"], 5),
+                "points_verified": joint["points_verified"],
+                "max_scallop_mm": round(machined["max_scallop_mm"], 5),
+                "judged_max_scallop_mm": round(machined["judged"]["max_scallop_mm"], 5),
+                "max_gouge_mm": round(machined["max_gouge_mm"], 5),
+                "verification_s": round(joint_s, 3),
+            },
         }
     return out
 
@@ -193,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
     parser.add_argument("--error-poses", type=int, default=20_000)
     parser.add_argument("--tolerance", type=float, default=0.01, help="kinematic tolerance (mm)")
+    parser.add_argument("--strategies", nargs="+", default=["csfc", "zigzag"], help="Example 1 path strategies")
     args = parser.parse_args(argv)
     result = {
         "benchmark": "post",
@@ -200,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
         "numpy": np.__version__,
         "throughput": throughput(args.sizes),
         "kinematic_error": kinematic_errors(args.error_poses, args.tolerance),
-        "example1": example1_pipeline(sorted(BUILTIN_MACHINES)),
+        "example1": [example1_pipeline(sorted(BUILTIN_MACHINES), strategy) for strategy in args.strategies],
     }
     json.dump(result, sys.stdout, indent=2)
     sys.stdout.write("\n")

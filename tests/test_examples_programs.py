@@ -1,5 +1,6 @@
-"""Every built-in example on every built-in machine: the LinuxCNC program LinuxCNC accepts, and its
-moves within the machine's axis limits (read back from the written text).
+"""Every built-in example on every built-in machine: the LinuxCNC program LinuxCNC accepts, its
+moves within the machine's axis limits - speeds, travels, rotary limits and turns - read back from
+the written text, and the motion its joints make verified in joint space.
 
 Each example is oriented once; each machine then runs the stages that depend on it (approach,
 kinematics with its refinement, post) on a copy of that state, as ``csfc run`` would.
@@ -73,6 +74,13 @@ def test_every_example_program_runs_in_rs274_within_the_axis_limits(oriented, ma
         travel = kin.machine.linear_limits_mm
         for col, axis in enumerate("XYZ"):
             assert travel[axis][0] - 1e-9 <= np.nanmin(q[:, col]) and np.nanmax(q[:, col]) <= travel[axis][1] + 1e-9
+        for col, rotary in zip((3, 4), sorted(kin.machine.rotary, key=lambda r: r.letter)):
+            angles = q[np.isfinite(q[:, col]), col]
+            if rotary.limits_deg is not None:
+                low, high = rotary.limits_deg
+                assert low - 1e-9 <= angles.min() and angles.max() <= high + 1e-9, f"{name} on {machine}: {rotary.letter}"
+            else:  # a continuous axis within its turns of where the program starts it
+                assert np.abs(angles - angles[0]).max() <= 360.0 * rotary.turns + 1e-6, f"{name} on {machine}"
 
 
 #: Coarse virtual machining for the joint-space runs (1 mm samples, no peak sharpening): the test

@@ -36,6 +36,12 @@ def unlimited(kin):
     return kinematics_for(replace(m, rotary=axes, linear_limits_mm={}))
 
 
+def free_turns(kin):
+    """The same machine (limits and travel kept) with its continuous axes free to wind."""
+    axes = tuple(replace(r, turns=math.inf) if r.limits_deg is None else r for r in kin.machine.rotary)
+    return kinematics_for(replace(kin.machine, rotary=axes))
+
+
 def with_geometry(kin, pivot, offsets):
     return kinematics_for(replace(kin.machine, pivot_mm=tuple(pivot), offsets_mm={**kin.machine.offsets_mm, **offsets}))
 
@@ -60,7 +66,8 @@ def split(rows):
 @settings(max_examples=60, deadline=None)
 @given(rows=poses)
 def test_round_trip_builtin_machines(name, rows):
-    kin = builtin_kinematics(name, tool_length=40.0)
+    # Unrelated random poses wind a continuous axis at random: its turns are not what is tested here.
+    kin = free_turns(builtin_kinematics(name, tool_length=40.0))
     tips, axes = split(rows)
     joints = kin.inverse(tips, axes)
     t, k = kin.forward(joints)
@@ -233,7 +240,8 @@ def test_c_unwinds_across_360():
 
 
 def test_many_turns_unwind_continuously_and_limits_shift_or_fail():
-    kin = builtin_kinematics("xyzac-trt")
+    base = builtin_kinematics("xyzac-trt").machine  # its C may wind one turn: this path needs three
+    kin = kinematics_for(replace(base, rotary=tuple(replace(r, turns=3.0) for r in base.rotary)))
     c = np.arange(0.0, 3 * 360.0, 10.0)
     K = unit(np.full(len(c), 20.0), 90.0 - c)  # C = atan2(Kx, Ky) grows by 10 degrees per point
     J = kin.inverse(np.zeros_like(K), K)

@@ -146,3 +146,73 @@ def test_a_continuous_axis_is_unwound_at_an_air_move():
     kinds_no_air = [MoveKind.RAPID] + [MoveKind.FEED] * (n - 1)
     with pytest.raises(InputError, match=r"point \d+: C = .* winds more than 1 turn"):
         solve_joints(toolpath_from(tips, axes, kinds_no_air), kin)
+
+
+def written_program(job_text: str):
+    """The LinuxCNC program of a job (stages up to the post) read back independently, with the
+    tool axes its joints give on the job's machine."""
+    from _gcode import parse_gcode
+
+    registry = default_registry()
+    job = load_job_text(job_text, source="job.toml", base_dir=Path("."), registry=registry)
+    state = run_job(job, registry, until="post", plots=False)
+    moves = parse_gcode(state.outputs.files["job.ngc"].decode())
+    q = np.array([m.vector(("X", "Y", "Z", "A", "C")) for m in moves])
+    known = np.isfinite(q).all(axis=1)
+    q, feed = q[known], np.array([m.motion == "G1" for m in moves])[known]
+    _, axes = state.kinematics.forward(q)
+    return q, feed, axes, state.report["kinematics"]
+
+
+def test_the_written_crossing_program_holds_c_and_stays_within_one_turn():
+    """The crossing job with the automatic singular cone (a ball end: re-tilted about its centre),
+    read from the program: C stays within one turn of its start, and no run of poses inside the
+    cone turns it by more than the quarter turn a crossing allows (the unheld IK turns it by 120+ deg
+    within 3 deg of the vertical, see above)."""
+    q, feed, axes, report = written_program(CROSSING_JOB)
+    c = q[:, 4]
+    assert np.abs(c - c[0]).max() <= 360.0
+    polar = np.degrees(np.arccos(np.clip(axes[:, 2], -1, 1)))
+    near = polar < report["singular_cone_deg"]
+    runs = np.split(np.arange(len(c)), np.flatnonzero(np.diff(near.astype(int))) + 1)
+    swings = [float(np.ptp(c[r])) for r in runs if near[r[0]] and len(r) > 1]
+    assert swings and max(swings) <= 90.0 + 1e-6
+    # Where the track passes through the cone, A changes sign instead of C turning half a turn.
+    assert np.abs(np.diff(c)[feed[1:]]).max() < 90.0
+    assert report["windup"]["unwind_retracts"] == 0  # a zigzag's turns alternate: no windup
+
+
+def test_a_winding_path_is_cut_and_unwound_in_the_air(tmp_path):
+    """A spiral over a bump with the tool led 2 deg along the feed: C follows the feed round the
+    loops and would wind past the table's one turn; the kinematics cuts the path, and the written
+    program turns C by whole turns only in G0 moves, stays within one turn of its start, and
+    leaves no part of the cut out: it machines what the same path on a 100-turn table does."""
+    from _gcode import parse_gcode
+    from _jobs import BUMP_JOB
+    from csfc_machines.machine_file import MACHINES_DIR
+
+    text = (MACHINES_DIR / "xyzac-trt.toml").read_text()
+    (tmp_path / "wound.toml").write_text(text.replace("turns = 1.0", "turns = 100.0").replace(
+        'name = "xyzac-trt"', 'name = "wound"'))
+    registry = default_registry()
+    spiral = BUMP_JOB + '\n[path]\nstrategy = "spiral"\n'
+    runs = {}
+    for name, extra in (("one", ""), ("hundred", '\n[machine]\nmodel = "file"\nfile = "wound.toml"\n')):
+        job = load_job_text(spiral + extra, source="job.toml", base_dir=tmp_path, registry=registry)
+        runs[name] = run_job(job, registry, plots=False)
+    one, hundred = runs["one"], runs["hundred"]
+    assert one.report["kinematics"]["windup"]["unwind_retracts"] >= 1
+    assert hundred.report["kinematics"]["windup"]["unwind_retracts"] == 0
+    assert np.ptp(hundred.joints[:, 4]) > 360.0  # the path winds more than a turn
+    moves = parse_gcode(one.outputs.files["job.ngc"].decode())
+    c = np.array([m.position.get("C", np.nan) for m in moves])
+    known = np.isfinite(c)
+    c, rapid = c[known], np.array([m.motion == "G0" for m in moves])[known]
+    assert np.abs(c - c[0]).max() <= 360.0
+    step = np.abs(np.diff(c))
+    assert step[~rapid[1:]].max() < 180.0  # feed moves never unwind
+    assert step[rapid[1:]].max() >= 300.0  # the unwinding: in the air
+    a, b = (r.report["verification"]["judged"] for r in (one, hundred))
+    assert a["uncut_samples"] == b["uncut_samples"]
+    assert a["over_tolerance_fraction"] == pytest.approx(b["over_tolerance_fraction"], abs=1e-3)
+    assert a["max_scallop_mm"] == pytest.approx(b["max_scallop_mm"], rel=0.02)

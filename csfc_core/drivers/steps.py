@@ -256,24 +256,59 @@ def orient_stage(state: RunState) -> None:
 
 
 def kinematics_stage(state: RunState) -> None:
-    """The approach moves (``[post] approach``), the job's machine, and points added where joint
-    interpolation leaves the tolerance."""
+    """The approach moves (``[post] approach``), the job's machine, points added where joint
+    interpolation leaves the tolerance, and cuts for unwinding where a continuous axis would wind
+    past the machine's turns."""
     from csfc_core.stages.approach import add_approaches
-    from csfc_core.stages.kinematic_error import limit_kinematic_error
 
     job = state.job
-    state.path, approach = add_approaches(state.path, job["post"], job.chord_tolerance)
     try:
         kin = state.kinematics = build_kinematics(state.setup, state.registry)
-        state.path, state.joints, kin_report = limit_kinematic_error(
-            state.path, kin, state.orientation, job.kinematic_tolerance, cutter=state.cutter.cutter,
-            chord=job.chord_tolerance,
-        )
+        state.path, approach = add_approaches(state.path, job["post"], job.chord_tolerance)
+        state.path, state.joints, kin_report, windup = refine_and_unwind(state, kin)
     except InputError as exc:
         raise exc.located(source=job.source) from None
     state.report["kinematics"] = {"machine": kin.machine.name, "chain": kin.machine.chain, **kin_report,
-                                  "rotary": rotary_report(state.path, state.joints, kin, job), "approach": approach}
+                                  "rotary": rotary_report(state.path, state.joints, kin, job), "approach": approach,
+                                  "windup": windup}
     _describe_cl_path(state)
+
+
+def refine_and_unwind(state: RunState, kin: Kinematics):
+    """Kinematic refinement, first without a limit on the continuous axes' turns; where the refined
+    path winds one past the machine's turns it is cut for unwinding (:mod:`csfc_core.stages.windup`),
+    the new entries get the job's approach and the path is refined again, now within the turns.
+    Returns the path, its joints, the refinement report and the windup report."""
+    from csfc_core.stages.approach import add_approaches
+    from csfc_core.stages.kinematic_error import _unlimited_turns, limit_kinematic_error
+    from csfc_core.stages.windup import continuous_columns, rapid_plane, unwind_at_cuts
+
+    job = state.job
+
+    def refine(path):
+        return limit_kinematic_error(path, kin, state.orientation, job.kinematic_tolerance,
+                                     cutter=state.cutter.cutter, chord=job.chord_tolerance)
+
+    path, added = state.path, 0
+    windup: dict[str, Any] = {"unwind_retracts": 0, "approach_points_added": 0}
+    for _ in range(UNWIND_ROUNDS if continuous_columns(kin)[0] else 0):
+        path, joints, first = _unlimited_turns(kin, lambda: refine(path))
+        added += first["points_added"]
+        path, entries, cut = unwind_at_cuts(path, joints, kin, rapid_z=rapid_plane(path, clearance(job)),
+                                            lift=float(job["post"]["approach_height"]))
+        if not len(entries):
+            break
+        path, entry_report = add_approaches(path, job["post"], job.chord_tolerance, only=entries)
+        windup["unwind_retracts"] += cut["unwind_retracts"]
+        windup["approach_points_added"] += entry_report["points_added"]
+    path, joints, report = refine(path)  # within the turns now, or the error that names the point
+    report["points_added"] += added
+    return path, joints, report, windup
+
+
+#: Rounds of cutting for unwinding: the points a round adds (approaches, refinement) may move the
+#: continuous axes a little, so the next round checks again.
+UNWIND_ROUNDS = 4
 
 
 def rotary_report(path: Toolpath, joints: np.ndarray, kin: Kinematics, job: Job) -> dict[str, Any]:

@@ -80,14 +80,19 @@ def _direction(path: Toolpath, k: int) -> FloatArray:
     return f / np.linalg.norm(f)
 
 
-def add_approaches(path: Toolpath, post: dict[str, Any], chord: float) -> tuple[Toolpath, dict[str, Any]]:
-    """The path with every rapid-then-plunge entry replaced by the job's approach, and a report."""
+def add_approaches(
+    path: Toolpath, post: dict[str, Any], chord: float, only: NDArray[np.intp] | None = None
+) -> tuple[Toolpath, dict[str, Any]]:
+    """The path with every rapid-then-plunge entry (or those among ``only``) replaced by the job's
+    approach, and a report."""
     kind = str(post.get("approach") or "ramp")
     report: dict[str, Any] = {"kind": kind, "entries": 0, "points_added": 0}
     if kind == "plunge" or path.tips is None or path.axes is None:
         return path, report
     kinds = np.asarray(path.kinds)
     entries = np.flatnonzero((kinds[1:] == MoveKind.PLUNGE) & (kinds[:-1] == MoveKind.RAPID)) + 1
+    if only is not None:
+        entries = np.intersect1d(entries, only)
     height, angle = float(post.get("approach_height") or 2.0), float(post.get("ramp_angle") or 30.0)
     tips, rows = path.tips.copy(), []
     for k in entries.tolist():

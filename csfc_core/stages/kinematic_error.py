@@ -124,10 +124,10 @@ def solve_joints(
     path: Toolpath, kin: Kinematics, cutter: Cutter | None = None, chord: float | None = None
 ) -> tuple[Toolpath, FloatArray, int]:
     """Joints of a CL path: the axes held near the singular direction (:mod:`csfc_core.stages.singularity`),
-    a continuous primary axis unwound in the cone's runs and at air moves; the tips stay exact.
-    The cone is the machine's ``singular_cone`` or, when that is automatic (None), the lean that
-    moves the ``cutter``'s rim by the chord ``tolerance``: ``asin(chord / radius)``. Returns the
-    path with the axes the machine takes, its joints and the number of poses whose axis was held."""
+    a continuous primary axis unwound in the cone's runs and at air moves. A ball end is re-tilted
+    about its centre (it cuts the same sphere), any other cutter about its tip. The cone is
+    :func:`singular_cone`. Returns the path with the tips and axes the machine takes, its joints
+    and the number of poses whose axis was held."""
     direction = kin.singular_direction()
     cone = math.radians(singular_cone(kin, cutter, chord))
     breaks = air_breaks(path.kinds)
@@ -139,25 +139,46 @@ def solve_joints(
         return path, kin.inverse(path.tips, path.axes, breaks=breaks), 0
     primary = _continuous_primary(kin)
     if primary is not None:  # turn further where that unwinds it: measured without the limit of its turns
-        joints = _unlimited_turns(kin, lambda: kin.inverse(path.tips, axes, breaks=breaks))
+        joints = _unlimited_turns(kin, lambda: kin.inverse(_pivoted(path.tips, desired, axes, cutter), axes,
+                                                           breaks=breaks))
         inside, entry, exit_ = cone_runs(desired, direction, cone)
         sense = _primary_sense(kin, direction)
         half = unwinding_half_turns(np.radians(joints[:, primary]), entry, exit_, inside, sense)
         axes, held = hold_near_singular(path.tips, desired, direction, cone, half_turns=half)
-    path = replace(path, axes=axes)
+    path = replace(path, axes=axes, tips=_pivoted(path.tips, desired, axes, cutter))
     return path, kin.inverse(path.tips, path.axes, breaks=breaks), int(held.sum())
 
 
+def _is_ball(cutter: Cutter | None) -> bool:
+    return cutter is not None and cutter.radius > 0 and cutter.corner_radius >= cutter.radius * (1 - 1e-9)
+
+
+def _pivoted(tips: FloatArray, desired: FloatArray, axes: FloatArray, cutter: Cutter | None) -> FloatArray:
+    """Tips of the poses turned from ``desired`` to ``axes``: about the ball's centre for a ball end
+    (``tip + r (desired - axes)``), else about the tip (unchanged)."""
+    if not _is_ball(cutter):
+        return tips
+    return tips + cutter.radius * (desired - axes)
+
+
+#: Singular cone (deg) of a ball end: re-tilted about its centre it cuts the same sphere, so the
+#: cone is not bounded by the chord tolerance; it is kept small because the tool above the ball does
+#: move (3 deg moves a point 50 mm up the tool by 2.6 mm), which the verification judges.
+BALL_SINGULAR_CONE_DEG = 3.0
+
+
 def singular_cone(kin: Kinematics, cutter: Cutter | None, chord: float | None) -> float:
-    """Half-angle (deg) of the singular cone: the machine's ``singular_cone`` when set, else the
-    lean whose change moves the cutter's rim (or ball) by the chord tolerance, ``asin(chord / r)``
-    (the tip stays, so that bounds the gouge of a held pose); 0 without cutter and chord."""
+    """Half-angle (deg) of the singular cone: the machine's ``singular_cone`` when set; for a ball
+    end :data:`BALL_SINGULAR_CONE_DEG` (re-tilted about its centre); else the lean whose change
+    moves the cutter's rim by the chord tolerance, ``asin(chord / r)`` (the tip stays, so that bounds
+    the gouge of a held pose); 0 without cutter and chord."""
     value = getattr(kin, "singular_cone_deg", None)
     if value is not None:
         return float(value)
     if cutter is None or chord is None or cutter.radius <= 0:
         return 0.0
-    return math.degrees(math.asin(min(1.0, chord / cutter.radius)))
+    chord_cone = math.degrees(math.asin(min(1.0, chord / cutter.radius)))
+    return max(chord_cone, BALL_SINGULAR_CONE_DEG) if _is_ball(cutter) else chord_cone
 
 
 def _continuous_primary(kin: Kinematics) -> int | None:
@@ -171,11 +192,12 @@ def _continuous_primary(kin: Kinematics) -> int | None:
 
 
 def _unlimited_turns(kin: Kinematics, solve):
-    """``solve()`` with the continuous axes' turns unlimited (a first pass, to see the windup)."""
-    saved = {r.letter: r for r in kin.machine.rotary}
+    """``solve()`` with the continuous axes' turns unlimited (a first pass, to see the windup); nests
+    (the axes are restored to what they were, not to the machine's)."""
     axes = getattr(kin, "_axes", None)
     if axes is None:
         return solve()
+    saved = dict(axes)
     try:
         for letter, r in saved.items():
             if r.limits_deg is None and hasattr(r, "turns"):

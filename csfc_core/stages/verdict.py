@@ -12,7 +12,11 @@ its verification finds any of:
 * a rapid move through the part;
 * a kinematic error (joint interpolation, TCP off) the kinematics stage could
   not refine within ``[tolerance] kinematic`` (also without verification);
-* a hole machined (holes are keep-out: no pose may finish their surface).
+* a hole machined (holes are keep-out: no pose may finish their surface);
+* in the joint-space verification of the program (:mod:`csfc_core.stages.joint_space`): a
+  deviation of the joint-interpolated motion from the straight CL moves over the kinematic
+  tolerance (1 % slack), and the same scallop, uncut, gouge, rapid and hole checks on the
+  executed motion, with the kinematic tolerance added to the scallop and gouge limits.
 
 A run that skipped verification is ``unverified``. ``csfc run`` still writes
 every file on a fail, prints one ``error: out of tolerance: ...`` line and
