@@ -306,9 +306,10 @@ def refine_and_unwind(state: RunState, kin: Kinematics):
     return path, joints, report, windup
 
 
-#: Rounds of cutting for unwinding: the points a round adds (approaches, refinement) may move the
-#: continuous axes a little, so the next round checks again.
-UNWIND_ROUNDS = 4
+#: Rounds of cutting for unwinding: the points a round adds (approaches, refinement) and the held
+#: lines of the singular cone across the new air moves may move the continuous axes, so the next
+#: round checks again (the dxf-islands tutorial's plate needs four).
+UNWIND_ROUNDS = 8
 
 
 def rotary_report(path: Toolpath, joints: np.ndarray, kin: Kinematics, job: Job) -> dict[str, Any]:
@@ -405,10 +406,10 @@ def verify_first_program(state: RunState) -> dict[str, Any]:
     from csfc_core.contracts.errors import NotAvailableError
 
     for entry in state.report.get("programs", []):
-        post = state.registry.load("post", entry["format"])()
         data = state.outputs.files.get(entry["file"])
         if entry["format"] == "apt-cl" or data is None:
             continue
+        post = state.registry.load("post", entry["format"])()
         try:
             motion = post.read_motion(data, entry["file"])
         except NotAvailableError:

@@ -125,8 +125,7 @@ def _golden_max(f, grid: FloatArray, values: FloatArray, iterations: int = 24) -
         left = f1 >= f2  # the maximum lies in [lo, x2]
         hi = np.where(left, x2, hi)
         lo = np.where(left, lo, x1)
-        x1n, x2n = hi - r * (hi - lo), lo + r * (hi - lo)
-        x1, x2 = x1n, x2n
+        x1, x2 = hi - r * (hi - lo), lo + r * (hi - lo)
         f1, f2 = f(x1[:, None])[:, 0], f(x2[:, None])[:, 0]
     return np.maximum(values.max(axis=1), np.maximum(f1, f2))
 

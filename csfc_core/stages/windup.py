@@ -46,9 +46,10 @@ def windup_cuts(angles: FloatArray, kinds: NDArray[np.integer], reach: FloatArra
 
     ``angles`` (N, M) are the continuous axes along the path in degrees, unwrapped (no jump of a
     whole turn between neighbours). At a rapid and at each cut the axis unwinds by whole turns to
-    the nearest of its start angle. The cut is made before the feed move that would leave the
-    reach, at the point it starts from; never twice at one point (a single move that turns an
-    axis further than the reach cannot be helped, and the kinematics reports it).
+    the nearest of its start angle. The cut is made before the move that would leave the reach
+    (a feed, or a plunge or retract whose held axis turns near the singular direction), at the
+    point it starts from; never twice at one point (a single move that turns an axis further
+    than the reach cannot be helped, and the kinematics reports it).
     """
     a = np.asarray(angles, dtype=float)
     base = a[0]
@@ -60,7 +61,7 @@ def windup_cuts(angles: FloatArray, kinds: NDArray[np.integer], reach: FloatArra
         if kinds[k] == MoveKind.RAPID:
             shift = 360.0 * np.round((a[k] - base) / 360.0)
             continue
-        if kinds[k] == MoveKind.FEED and np.any(np.abs(a[k] - shift - base) > limit) and (not cuts or cuts[-1] != k - 1):
+        if np.any(np.abs(a[k] - shift - base) > limit) and (not cuts or cuts[-1] != k - 1):
             cuts.append(k - 1)
             shift = 360.0 * np.round((a[k - 1] - base) / 360.0)
     return cuts

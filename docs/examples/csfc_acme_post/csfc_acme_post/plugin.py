@@ -27,7 +27,7 @@ import numpy as np
 from csfc_core import hookimpl
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.interfaces import Postprocessor, PostRequest
-from csfc_core.contracts.model import MoveKind
+from csfc_core.contracts.model import MoveKind, air_breaks
 
 #: Shortest move time the controller accepts (s).
 MIN_TIME_S = 0.001
@@ -57,7 +57,8 @@ class AcmePost(Postprocessor):
             raise InputError("the acme postprocessor needs a machine ([machine] model)", field="post.formats")
         if path.tips is None or path.axes is None:
             raise InputError("the tool path has no orientation", field="post.formats")
-        joints = kin.inverse(path.tips, path.axes)  # (N, 5): X, Y, Z and the two rotary angles
+        # (N, 5): X, Y, Z and the two rotary angles; a continuous axis unwinds at the rapids
+        joints = kin.inverse(path.tips, path.axes, breaks=air_breaks(path.kinds))
         letters = [axis.letter for axis in kin.machine.rotary]
         seconds = move_times(path.tips, joints, path.kinds, request.post)
         cutter = request.cutter
