@@ -1,5 +1,6 @@
-"""Every built-in example on every built-in machine: the LinuxCNC program LinuxCNC accepts, and its
-moves within the machine's axis limits (read back from the written text).
+"""Every built-in example on every built-in machine: the LinuxCNC program LinuxCNC accepts, its
+moves within the machine's axis limits - speeds, travels, rotary limits and turns - read back from
+the written text, and the motion its joints make verified in joint space.
 
 Each example is oriented once; each machine then runs the stages that depend on it (approach,
 kinematics with its refinement, post) on a copy of that state, as ``csfc run`` would.
@@ -73,3 +74,34 @@ def test_every_example_program_runs_in_rs274_within_the_axis_limits(oriented, ma
         travel = kin.machine.linear_limits_mm
         for col, axis in enumerate("XYZ"):
             assert travel[axis][0] - 1e-9 <= np.nanmin(q[:, col]) and np.nanmax(q[:, col]) <= travel[axis][1] + 1e-9
+        for col, rotary in zip((3, 4), sorted(kin.machine.rotary, key=lambda r: r.letter)):
+            angles = q[np.isfinite(q[:, col]), col]
+            if rotary.limits_deg is not None:
+                low, high = rotary.limits_deg
+                assert low - 1e-9 <= angles.min() and angles.max() <= high + 1e-9, f"{name} on {machine}: {rotary.letter}"
+            else:  # a continuous axis within its turns of where the program starts it
+                assert np.abs(angles - angles[0]).max() <= 360.0 * rotary.turns + 1e-6, f"{name} on {machine}"
+
+
+#: Coarse virtual machining for the joint-space runs (1 mm samples, no peak sharpening): the test
+#: is about the motion the program makes, which the deviation measures exactly.
+COARSE = {"spacing": 1.0, "refine_peaks": 0}
+
+
+@pytest.mark.parametrize("machine", sorted(BUILTIN_MACHINES))
+def test_every_example_program_passes_joint_space_verification(oriented, machine):
+    from dataclasses import replace
+
+    from csfc_core.stages.verdict import judge_program
+
+    for name, state in oriented.items():
+        program, run = program_for(state, machine)
+        job = run.job.with_overrides(REGISTRY, verify=COARSE)
+        motion = REGISTRY.load("post", "linuxcnc")().read_motion(program, f"{name}.ngc")
+        report, _ = steps.verify_program_motion(replace(run.setup, job=job), motion, run.kinematics, REGISTRY)
+        # The program's moves, read from its text, are the kinematics stage's rows (start and end
+        # rows added), and their deviation is the one the stage refined within its tolerance.
+        assert report["moves"] == len(run.path) + 2
+        assert report["max_deviation_mm"] <= report["deviation_limit_mm"], f"{name} on {machine}"
+        verdict = judge_program(report, scallop=job.scallop, gouge_limit=job.chord_tolerance)
+        assert verdict["status"] == "pass", f"{name} on {machine}: {verdict['reasons']}"

@@ -267,25 +267,61 @@ def orient_stage(state: RunState) -> None:
 
 
 def kinematics_stage(state: RunState) -> None:
-    """The approach moves (``[post] approach``), the job's machine, and points added where joint
-    interpolation leaves the tolerance."""
+    """The approach moves (``[post] approach``), the job's machine, points added where joint
+    interpolation leaves the tolerance, and cuts for unwinding where a continuous axis would wind
+    past the machine's turns."""
     from csfc_core.stages.approach import add_approaches
-    from csfc_core.stages.kinematic_error import limit_kinematic_error
 
     job = state.job
-    state.path, approach = add_approaches(state.path, job["post"], job.chord_tolerance)
     try:
         kin = state.kinematics = build_kinematics(state.setup, state.registry)
-        state.path, state.joints, kin_report = limit_kinematic_error(
-            state.path, kin, state.orientation, job.kinematic_tolerance, cutter=state.cutter.cutter,
-            chord=job.chord_tolerance,
-        )
+        state.path, approach = add_approaches(state.path, job["post"], job.chord_tolerance)
+        state.path, state.joints, kin_report, windup = refine_and_unwind(state, kin)
     except InputError as exc:
         raise exc.located(source=job.source) from None
     state.report["kinematics"] = {"machine": kin.machine.name, "chain": kin.machine.chain, **kin_report,
-                                  "rotary": rotary_report(state.path, state.joints, kin, job), "approach": approach}
+                                  "rotary": rotary_report(state.path, state.joints, kin, job), "approach": approach,
+                                  "windup": windup}
     _describe_cl_path(state)
     draw_path(state)
+
+
+def refine_and_unwind(state: RunState, kin: Kinematics):
+    """Kinematic refinement, first without a limit on the continuous axes' turns; where the refined
+    path winds one past the machine's turns it is cut for unwinding (:mod:`csfc_core.stages.windup`),
+    the new entries get the job's approach and the path is refined again, now within the turns.
+    Returns the path, its joints, the refinement report and the windup report."""
+    from csfc_core.stages.approach import add_approaches
+    from csfc_core.stages.kinematic_error import _unlimited_turns, limit_kinematic_error
+    from csfc_core.stages.windup import continuous_columns, rapid_plane, unwind_at_cuts
+
+    job = state.job
+
+    def refine(path):
+        return limit_kinematic_error(path, kin, state.orientation, job.kinematic_tolerance,
+                                     cutter=state.cutter.cutter, chord=job.chord_tolerance)
+
+    path, added = state.path, 0
+    windup: dict[str, Any] = {"unwind_retracts": 0, "approach_points_added": 0}
+    for _ in range(UNWIND_ROUNDS if continuous_columns(kin)[0] else 0):
+        path, joints, first = _unlimited_turns(kin, lambda: refine(path))
+        added += first["points_added"]
+        path, entries, cut = unwind_at_cuts(path, joints, kin, rapid_z=rapid_plane(path, clearance(job)),
+                                            lift=float(job["post"]["approach_height"]))
+        if not len(entries):
+            break
+        path, entry_report = add_approaches(path, job["post"], job.chord_tolerance, only=entries)
+        windup["unwind_retracts"] += cut["unwind_retracts"]
+        windup["approach_points_added"] += entry_report["points_added"]
+    path, joints, report = refine(path)  # within the turns now, or the error that names the point
+    report["points_added"] += added
+    return path, joints, report, windup
+
+
+#: Rounds of cutting for unwinding: the points a round adds (approaches, refinement) and the held
+#: lines of the singular cone across the new air moves may move the continuous axes, so the next
+#: round checks again (the dxf-islands tutorial's plate needs four).
+UNWIND_ROUNDS = 8
 
 
 def rotary_report(path: Toolpath, joints: np.ndarray, kin: Kinematics, job: Job) -> dict[str, Any]:
@@ -362,15 +398,55 @@ def post_stage(state: RunState) -> None:
 
 
 def verify_stage(state: RunState) -> None:
-    """Machine the CL path virtually; the report goes into report.json, the map into scallop.png."""
+    """Machine the CL path virtually (the report goes into report.json, the map into scallop.png),
+    then the first machine program's motion as its controller makes it (``[verify] joint_space``)."""
     from csfc_core.stages.verdict import judge
 
     report, png = verify_toolpath(state.setup, state.path, state.registry, state.progress)
     if png is not None:
         state.outputs.add("scallop.png", png)
     state.report["verification"] = report
+    joint = None
+    if state.job["verify"]["joint_space"] and state.kinematics is not None:
+        joint = state.report["joint_space"] = verify_first_program(state)
     state.report["verdict"] = judge(report, scallop=state.job.scallop, gouge_limit=state.job.chord_tolerance,
-                                    kinematics=state.report.get("kinematics"))
+                                    kinematics=state.report.get("kinematics"), joint_space=joint)
+
+
+def verify_first_program(state: RunState) -> dict[str, Any]:
+    """Joint-space verification of the first written program its postprocessor can read back."""
+    from csfc_core.contracts.errors import NotAvailableError
+
+    for entry in state.report.get("programs", []):
+        data = state.outputs.files.get(entry["file"])
+        if entry["format"] == "apt-cl" or data is None:
+            continue
+        post = state.registry.load("post", entry["format"])()
+        try:
+            motion = post.read_motion(data, entry["file"])
+        except NotAvailableError:
+            continue
+        return verify_program_motion(state.setup, motion, state.kinematics, state.registry, state.progress)[0]
+    return {"status": "skipped", "reason": "no machine program that csfc can read back as joint moves"}
+
+
+def verify_program_motion(setup: Setup, motion, kin: Kinematics, registry: Registry,
+                          progress: Progress = no_progress) -> tuple[dict[str, Any], bytes | None]:
+    """Deviation and virtual machining of a program's moves on the job's machine
+    (:mod:`csfc_core.stages.joint_space`): the report and the verifier's scallop map (or None)."""
+    from csfc_core.stages.joint_space import verify_motion
+
+    joints = motion.joints(tuple(getattr(kin, "letters", ("A", "C"))))
+    pictures: list[bytes | None] = []
+
+    def machine(toolpath: Toolpath) -> dict[str, Any]:
+        report, png = verify_toolpath(setup, toolpath, registry, progress)
+        pictures.append(png)
+        return report
+
+    report = verify_motion(machine, kin, joints, motion.rapid, motion.lines, tolerance=setup.job.kinematic_tolerance,
+                           lever=2.0 * setup.cutter.cutter.radius, program=motion.source)
+    return report, pictures[-1]
 
 
 def verify_wanted(state: RunState) -> bool:
