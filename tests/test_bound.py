@@ -99,19 +99,34 @@ def example1_bounds():
     return out
 
 
-def test_example1_bound_is_stable_and_near_the_estimate(example1_bounds):
+def example1_area_element(u, v):
+    """|Su x Sv| of Example 1 in closed form: Su = (100, 0, 2 z'), Sv = (0, 100, -z'),
+    z' = -800 q exp(-40 q^2), q = 2u - 0.5 - v, so |Su x Sv| = 10^4 sqrt(1 + 5e-4 z'^2)."""
+    q = 2.0 * u - 0.5 - v
+    zq = -800.0 * q * np.exp(-40.0 * q * q)
+    return 1e4 * np.sqrt(1.0 + 5e-4 * zq * zq)
+
+
+def test_example1_bound_is_stable_and_matches_independent_quadratures(example1_bounds):
+    from scipy.integrate import dblquad
+
     coarse, finer = example1_bounds[1.0], example1_bounds["finer"]
     assert coarse["converged"] and finer["converged"] and finer["evaluations"] > coarse["evaluations"]
-    assert coarse["area_mm2"] == pytest.approx(10819.4, abs=0.5)
+    area, _ = dblquad(lambda v, u: example1_area_element(u, v), 0.0, 1.0, 0.0, 1.0, epsrel=1e-10)
+    assert coarse["area_mm2"] == pytest.approx(area, rel=1e-6)
     assert coarse["lower_bound_mm"] == pytest.approx(finer["lower_bound_mm"], rel=0.005)
-    for lead, reported in ((1.0, 1847.0), (5.0, 2194.0)):
-        value = example1_bounds[lead]["lower_bound_mm"]
-        # docs/algorithms.md#lower-bound-on-path-length: with the strip measured as |Y| in the
-        # tangent plane the bound is 1847 / 2194 mm; the
-        # arc length on the surface used here is slightly wider on the concave
-        # flanks, so the bound is about 0.4 % lower.
-        assert value == pytest.approx(reported, rel=0.01)
-        assert value < reported
+    # The integrand dA / w_max on a dense midpoint grid (100 x 100), w_max from the strip
+    # model itself (its widths are tested against closed forms elsewhere): the adaptive
+    # quadrature must agree within its 0.5 % target (measured: 3e-5).
+    x = (np.arange(100) + 0.5) / 100
+    U, V = (a.ravel() for a in np.meshgrid(x, x, indexing="ij"))
+    surface = Example1()
+    for lead in (1.0, 5.0):
+        _, w = ScallopStrip(surface, FLAT, H, lead_deg=lead).best_direction(U, V)
+        reference = float(np.mean(example1_area_element(U, V) / w))
+        assert example1_bounds[lead]["lower_bound_mm"] == pytest.approx(reference, rel=1e-3)
+    # A larger lead narrows the flat end's strip: the bound grows.
+    assert example1_bounds[5.0]["lower_bound_mm"] > example1_bounds[1.0]["lower_bound_mm"] * 1.1
 
 
 def test_bound_reports_an_unavoidable_gouge():

@@ -151,17 +151,42 @@ def test_open_at_longest_removes_the_longest_cycle_edge():
     assert r.length == pytest.approx(sum(steps))
 
 
-@pytest.mark.parametrize("shape", [(6, 6), (7, 6), (5, 9)])
+@pytest.mark.parametrize("shape", [(6, 6), (4, 10)])
 def test_open_at_start_begins_at_the_start_vertex(shape):
+    """Even sizes: one closed cycle, opened at the longer of its two edges at the start."""
     rng = np.random.default_rng(4)
     n, m = shape
     w_xi, w_eta = weights(rng, n, m)
     start = (n // 2) * m + m // 2
     r = cover_and_merge(np.ones(shape, bool), w_xi, w_eta, start=start, open_at="start")
-    if r.closed[0]:
-        assert r.pieces[0][0] == start
-    else:  # an odd grid's path is fixed by the virtual run: the start is just inside it
-        assert start in r.pieces[0]
+    piece = r.pieces[0]
+    assert r.n_pieces == 1 and r.closed[0] and piece[0] == start
+    cycle = check_pieces(r, np.ones(shape, bool), w_xi, w_eta)  # includes the closing edge
+    into, out = edge_w(w_xi, w_eta, m, piece[-1], start), edge_w(w_xi, w_eta, m, start, piece[1])
+    assert into >= out  # the kept edge at the start is the shorter one
+    assert r.length == pytest.approx(cycle - into)
+
+
+@pytest.mark.parametrize("shape", [(7, 6), (5, 9), (9, 4)])
+def test_odd_grid_is_one_open_path_ending_by_the_padding(shape):
+    """An odd side: the cycle through the padding is cut there, so one open path covers the grid,
+    both its ends on the last row or column (the neighbours of the padding), whatever the start."""
+    rng = np.random.default_rng(4)
+    n, m = shape
+    w_xi, w_eta = weights(rng, n, m)
+    start = (n // 2) * m + m // 2
+    r = cover_and_merge(np.ones(shape, bool), w_xi, w_eta, start=start, open_at="start")
+    assert r.n_pieces == 1 and not r.closed[0]
+    piece = r.pieces[0]
+    assert sorted(piece.tolist()) == list(range(n * m))
+    steps = [edge_w(w_xi, w_eta, m, a, b) for a, b in zip(piece[:-1], piece[1:])]  # asserts neighbour steps
+    assert r.length == pytest.approx(sum(steps))
+    for end in (piece[0], piece[-1]):
+        i, j = divmod(int(end), m)
+        assert (n % 2 and i == n - 1) or (m % 2 and j == m - 1), (i, j)
+    longest = cover_and_merge(np.ones(shape, bool), w_xi, w_eta)
+    np.testing.assert_array_equal(np.sort([piece[0], piece[-1]]), np.sort([longest.pieces[0][0], longest.pieces[0][-1]]))
+    assert longest.length == pytest.approx(r.length)
 
 
 def test_kinematic_cost_never_worsens_the_combined_objective():

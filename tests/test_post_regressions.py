@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from _gcode import parse_gcode, parse_heidenhain, sample_request, toolpath_from, unit_axes
+from _gcode import parse_canon, parse_gcode, parse_heidenhain, sample_request, toolpath_from, unit_axes
 from csfc_core.contracts.model import MoveKind
 from csfc_machines.plugin import builtin_kinematics
 from csfc_post.gcode import FanucPost, LinuxcncPost
@@ -96,6 +96,28 @@ def test_inverse_time_feed_is_tip_length_over_feed():
     joints = kin.inverse(tips, axes)
     turn = np.linalg.norm(joints[3, 3:] - joints[2, 3:])
     assert moves[3].feed == pytest.approx(1800.0 / turn, rel=1e-6)
+
+
+@pytest.mark.parametrize("post", [LinuxcncPost, FanucPost])
+def test_equal_inverse_time_moves_each_carry_their_f(post, tmp_path):
+    """G93 F acts on its own block only: equal moves have equal F, and every one must be written.
+
+    Ten 2 mm feed moves along X with the axis upright (joints = tip): F = 1000 / 2 = 500 per
+    minute on every G1, and rs274 (which rejects a G93 G1 without F) runs each at 1000 mm/min.
+    """
+    kin = builtin_kinematics("xyzac-trt")
+    n = 11
+    tips = np.column_stack([2.0 * np.arange(n), np.zeros(n), np.zeros(n)])
+    axes = np.tile([0.0, 0.0, 1.0], (n, 1))
+    request = sample_request(kin, path_of(axes, tips), feed=1000.0)
+    text = post().write(request).decode()
+    moves = path_moves(text, n)
+    assert all(m.motion == "G1" and m.inverse_time for m in moves[1:])
+    assert [m.feed for m in moves[1:]] == [500.0] * (n - 1)  # the reader forgets F after each G93 block
+    if post is LinuxcncPost:
+        canon = parse_canon(run_rs274(tmp_path, text.encode()))
+        feeds = [(call, rate) for call, _, rate in canon[PROLOGUE_MOVES + 1 : PROLOGUE_MOVES + n]]
+        assert feeds == [("STRAIGHT_FEED", pytest.approx(1000.0, rel=1e-6))] * (n - 1)
 
 
 def test_tcp_feed_is_mm_per_minute_and_deg_per_minute_for_pure_rotation():

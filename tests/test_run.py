@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from _gcode import require_rs274
-from _jobs import SMALL_JOB
+from _jobs import SMALL_JOB, TIGHT_ZIGZAG_JOB
 
 
 @pytest.fixture(scope="module")
@@ -42,6 +42,34 @@ def test_run_writes_every_stage(small_run):
     assert judged["uncut_samples"] == 0 and judged["max_scallop_mm"] <= 1.1 * 0.2
     assert report["verification"]["max_gouge_mm"] <= 0.2 / 20
     assert report["verdict"]["status"] == "pass" and report["verdict"]["reasons"] == []
+
+
+def test_tracks_a_strip_width_apart_keep_the_scallop_within_tolerance():
+    """End to end, the largest verified scallop is within h (1 + scallop_slack) and near h.
+
+    The grid is the coarsest whose neighbouring tracks are at most a strip width
+    apart, so the scallop reaches close to h where the strip is narrowest: a
+    strip model that overstates the width puts tracks too far apart there (the
+    flat-end scallop grows with the square of the spacing), one that
+    understates it leaves the scallop well under h everywhere.
+    """
+    from pathlib import Path
+
+    from csfc_core.contracts.job import load_job_text
+    from csfc_core.contracts.registry import default_registry
+    from csfc_core.drivers.pipeline import run_job
+
+    registry = default_registry()
+    job = load_job_text(TIGHT_ZIGZAG_JOB, source="tight.toml", base_dir=Path("."), registry=registry)
+    report = run_job(job, registry, plots=False).report
+    verification, h = report["verification"], 0.1
+    slack = verification["scallop_slack"]
+    assert slack <= 0.1  # the documented allowance for the verifier's sampling
+    judged = verification["judged"]
+    assert judged["uncut_samples"] == 0 and verification["max_gouge_mm"] <= h / 20
+    assert 0.8 * h <= judged["max_scallop_mm"] <= (1 + slack) * h
+    assert verification["zones"]["inner"]["max_scallop_mm"] <= (1 + slack) * h
+    assert report["verdict"]["status"] == "pass"
 
 
 @pytest.mark.xfail(strict=True, reason="issue 12: the grid checks W <= T between nodes, CSFC's tracks run through "

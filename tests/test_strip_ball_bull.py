@@ -82,6 +82,37 @@ def test_ball_cusp_above_the_equator_is_capped_at_the_equator():
     assert float(total(BALL, 1 / Rs)) == pytest.approx(2 * Rs * math.atan2(R, Rs - R), rel=1e-12)
 
 
+def cusp_or_equator_width(Rs, r=R, h=H):
+    """Step-over on a concave section of radius ``Rs > r`` from the two circles' crossing.
+
+    Cross-section with the CC point at the origin: the ball's circle has centre
+    (0, r), radius r; the points at scallop height h lie on the circle of centre
+    (0, Rs), radius Rs - h. The crossing is ``a`` above the ball's centre along
+    the line of centres (the usual two-circle formula). Below the equator
+    (a <= 0) the strip ends at the cusp; above it the ball's side is not on the
+    cutting end and the equator point (r, r) bounds the strip. The width is the
+    arc on the section, 2 Rs times the angle about its centre.
+    """
+    d = Rs - r
+    a = (r * r - (Rs - h) ** 2 + d * d) / (2 * d)
+    if a <= 0:
+        Y, Z = math.sqrt(r * r - a * a), r + a
+    else:
+        Y, Z = r, r
+    return 2 * Rs * math.atan2(Y, Rs - Z), a
+
+
+def test_ball_near_the_equator_on_concave_radii_just_above_r():
+    # Radii from 3.001 to 3.4 mm: the cusp passes from far above the equator,
+    # through it (at about 3.1015 mm), to well below; the cusp height is sampled
+    # within 5 % of r on either side of the equator.
+    radii = np.concatenate([np.linspace(3.001, 3.2, 400), np.linspace(3.2, 3.4, 21)])
+    expected, heights = zip(*(cusp_or_equator_width(Rs) for Rs in radii))
+    heights = np.array(heights)
+    assert ((heights > 0) & (heights < 0.05 * R)).sum() >= 3 and ((heights < 0) & (heights > -0.05 * R)).sum() >= 3
+    np.testing.assert_allclose(total(BALL, 1 / radii), expected, rtol=1e-9)
+
+
 def test_ball_on_a_tight_convex_section_stops_at_the_tangent_ray():
     # A big scallop on a convex radius of 2 mm: the cusp lies beyond the point
     # where rays from the section's centre stop meeting the ball, so the strip

@@ -196,3 +196,42 @@ def test_the_thread_count_does_not_change_the_result(monkeypatch):
         report = verify(PLANE, REGION, Cutter("flat", r), tilted_flat_path(r, lead, w), chunk=512)
         reports.append({k: v for k, v in report.items() if k not in ("time_s", "pairs_per_second")})
     assert reports[0] == reports[1]
+
+
+def test_ball_scallop_statistics_match_the_cusp_field():
+    """p99 and mean over a field of known distribution: a ball on a plane, passes w apart.
+
+    Across the passes the scallop at distance d from the nearest pass is
+    s(d) = r - sqrt(r^2 - d^2); over whole periods d is uniform on [0, w/2], so
+    the area-weighted mean is (1/a) integral_0^a s(d) dd (a = w/2, closed form below)
+    and the 99th percentile is s(0.99 a). Sample rows ``spacing`` apart place the
+    percentile within one row of it.
+    """
+    r, w, spacing = 3.0, 2.4, 0.05
+    a = w / 2
+    region = region_box(5.0, 10.0, 5.0, 5.0 + 8 * w)  # 8 whole periods across the passes
+    path = passes(5.0 + w * np.arange(-2, 11), -5.0, 35.0)
+    rep = verify(PLANE, region, Cutter("ball", r, r), path, spacing=spacing)
+    s = lambda d: r - np.sqrt(r * r - d * d)  # noqa: E731
+    mean = r - (0.5 * a * np.sqrt(r * r - a * a) + 0.5 * r * r * np.arcsin(a / r)) / a
+    assert rep["uncut_fraction"] == 0.0
+    assert rep["mean_scallop_mm"] == pytest.approx(mean, rel=2e-3)
+    assert s(0.99 * a - spacing) <= rep["p99_scallop_mm"] <= s(0.99 * a + spacing)
+    assert rep["max_scallop_mm"] == pytest.approx(s(a), rel=0.02)
+    # Share within h: d <= sqrt(2 r h - h^2), within one sample row.
+    h = 0.1
+    assert rep["within_tolerance_fraction"] == pytest.approx(np.sqrt(2 * r * h - h * h) / a, abs=spacing / a)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    rows=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(1, 5)), min_size=1, max_size=40),
+    q=st.sampled_from([0.01, 0.25, 0.5, 0.9, 0.99, 1.0]),
+)
+def test_weighted_quantile_is_the_quantile_of_the_repeated_values(rows, q):
+    """Integer area weights are repetitions: the weighted quantile is numpy's inverted-CDF quantile of the repeats."""
+    from csfc_verify.verifier import _weighted_quantile
+
+    values, weights = (np.array(c, dtype=float) for c in zip(*rows))
+    expected = np.quantile(np.repeat(values, weights.astype(int)), q, method="inverted_cdf")
+    assert _weighted_quantile(values, weights, q) == expected
