@@ -182,6 +182,23 @@ def test_bull_options():
         cls.from_options({"radius": 5, "corner_radius": 2, "length": 1})
     ball = default_registry().load("cutter", "ball").from_options({"radius": 4})
     assert ball.cutter == Cutter("ball", 4.0, 4.0, 50.0)
+    with pytest.raises(InputError, match=r"cutter.length: must be >= the radius \(4 mm\), got 3"):
+        BallCutter.from_options({"radius": 4, "length": 3})
+
+
+def test_ball_centre_is_r_along_the_normal_whatever_the_orientation():
+    """The ball touches the CC point from the normal side: centre = cc + r n, tip = centre - r axis."""
+    rng = np.random.default_rng(7)
+    cc = rng.uniform(-10, 10, (20, 3))
+    normal = rng.normal(size=(20, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    feed = np.cross(normal, rng.normal(size=(20, 3)))
+    lead, tilt = np.radians(rng.uniform(0, 60, 20)), np.radians(rng.uniform(-60, 60, 20))
+    tip, axis = BALL.tool_pose(cc, normal, feed, lead, tilt)
+    np.testing.assert_allclose(np.linalg.norm(axis, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(tip + R * axis, cc + R * normal, atol=1e-12)
+    # The axis leans away from the normal by the inclination (lead and tilt, both > 0 somewhere).
+    assert np.all(np.einsum("ij,ij->i", axis, normal) < 1.0 - 1e-6)
 
 
 # --------------------------------------------------------------- properties
