@@ -95,9 +95,9 @@ class GcodePost(Postprocessor):
     and the program end.
     """
 
-    extension: ClassVar[str] = ".ngc"
-    angle_decimals: ClassVar[int] = 4
-    end_code: ClassVar[str] = "M2"
+    # Each dialect sets its own (no default that one of them could silently inherit).
+    extension: ClassVar[str]
+    angle_decimals: ClassVar[int]
 
     def write(self, request: PostRequest) -> bytes:
         poses = poses_of(request, need_kinematics=True)
