@@ -6,6 +6,8 @@ axes move, and 0/360 unwinding.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -143,3 +145,14 @@ def test_c_crossing_the_wrap_moves_the_short_way(start):
     steps = np.diff([m.position["C"] for m in moves])
     np.testing.assert_allclose(steps, 2.0, atol=1e-4)
     assert all(m.position["A"] == pytest.approx(45.0) for m in moves)
+
+
+# ------------------------------------------------ program name on Fanuc
+def test_fanuc_program_comment_is_the_job_name_in_capitals_cut_to_32_characters():
+    """Fanuc controls name a program by the comment after O (up to 32 characters, upper case)."""
+    kin = builtin_kinematics("xyzac-trt")
+    name = "blade_finish-pass two (left) of the turbine disc"
+    request = dataclasses.replace(sample_request(kin), job_name=name)
+    first = FanucPost().write(request).decode().splitlines()[1]
+    expected = "BLADE_FINISH-PASS TWO LEFT OF THE TURBINE DISC"[:32].strip()  # brackets would end the comment
+    assert first == f"O1234 ({expected})" and len(expected) == 32
