@@ -55,6 +55,7 @@ nav:
   - Algorithms: algorithms.md
   - Table 1, measured: table1.md
   - Performance: performance.md
+  - Mutation testing: mutation.md
   - Tutorials:
       - Reproduce Table 1: tutorials/table1.md
       - A trimmed surface from DXF: tutorials/dxf-islands.md
