@@ -84,3 +84,61 @@ def test_refinement_that_cannot_finish_fails_the_run_naming_where():
     assert verdict["status"] == "fail" and verdict["reasons"] == [reason]
     assert judge(passing, scallop=0.1, gouge_limit=0.005, kinematics={**report, "segments_over_tolerance": 0})[
         "status"] == "pass"
+
+
+class CurveKinematics:
+    """A stand-in machine: joint 0 runs s from 0 to 1 and the tip follows ``curve(s)``
+    (``kinematic_error`` needs only a vectorised ``forward``)."""
+
+    def __init__(self, curve):
+        self.curve = curve
+
+    def forward(self, joints):
+        joints = np.atleast_2d(joints)
+        tips = self.curve(joints[:, 0])
+        return tips, np.tile([0.0, 0.0, 1.0], (len(joints), 1))
+
+
+def arc(radius, angle):
+    """Joint s turns the tip through ``angle`` on a circle of ``radius`` about the z axis."""
+    return lambda s: radius * np.column_stack([np.cos(angle * s), np.sin(angle * s), np.zeros_like(s)])
+
+
+def joint_segment():
+    a, b = np.zeros((1, 5)), np.zeros((1, 5))
+    b[0, 0] = 1.0
+    return a, b
+
+
+@pytest.mark.parametrize("radius", [0.2, 0.5, 3.0, 40.0])
+def test_kinematic_error_of_an_arc_is_its_sagitta_for_short_and_long_chords(radius):
+    """The tip on a 60-degree arc: the largest distance from the chord is the sagitta
+    R (1 - cos 30 deg), found to about (1 / (samples + 1))^2 relative accuracy (the docstring's
+    claim; 5 % margin on it), whatever the chord length (0.2 to 40 mm: chords under 1 mm are
+    common between CL points)."""
+    angle = np.radians(60.0)
+    sagitta = radius * (1.0 - np.cos(angle / 2))
+    err = kinematic_error(CurveKinematics(arc(radius, angle)), *joint_segment())[0]
+    assert sagitta * (1.0 - 1.05 / 17.0**2) <= err <= sagitta * (1.0 + 1e-12)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_kinematic_error_counts_a_tip_that_runs_past_the_segment_ends(sign):
+    """The tip runs along the chord's line but past its end (or back before its start):
+    g(s) = s + 2 sign s (1 - s) peaks at 1.125 (dips to -0.125) at s = 0.75 (0.25), 0.125 mm
+    outside the segment [0, 1] -- distance to the segment, not to its line."""
+    curve = lambda s: np.column_stack([s + 2.0 * sign * s * (1.0 - s), np.zeros_like(s), np.zeros_like(s)])  # noqa: E731
+    err = kinematic_error(CurveKinematics(curve), *joint_segment())[0]
+    assert 0.125 * (1.0 - 1.05 / 17.0**2) <= err <= 0.125 * (1.0 + 1e-12)
+
+
+def test_kinematic_error_of_a_reorientation_on_the_spot_is_the_tip_excursion():
+    """Both ends at the same tip (a zero-length chord): the error is the distance the tip wanders."""
+    curve = lambda s: np.column_stack([np.sin(np.pi * s), np.zeros_like(s), np.zeros_like(s)])  # noqa: E731
+    err = kinematic_error(CurveKinematics(curve), *joint_segment())[0]
+    assert np.cos(np.pi / 34) <= err <= 1.0  # sin(pi t) at the samples nearest t = 1/2
+
+
+def test_kinematic_error_rejects_segments_of_different_counts():
+    with pytest.raises(ValueError, match=r"^joints_a and joints_b differ in shape: \(2, 5\) and \(3, 5\)$"):
+        kinematic_error(CurveKinematics(arc(1.0, 1.0)), np.zeros((2, 5)), np.zeros((3, 5)))
