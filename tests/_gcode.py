@@ -151,8 +151,8 @@ def toolpath_from(tips, axes, kinds):
 
     tips = np.asarray(tips, dtype=float)
     n = len(tips)
-    nan3 = np.full((n, 3), np.nan)
-    return Toolpath(uv=np.full((n, 2), np.nan), points=nan3, normals=nan3, feed=nan3,
+    nan3 = lambda: np.full((n, 3), np.nan)  # noqa: E731  (one array each: tests fill them in separately)
+    return Toolpath(uv=np.full((n, 2), np.nan), points=nan3(), normals=nan3(), feed=nan3(),
                     kinds=np.asarray(kinds, dtype=np.int8), axes=np.asarray(axes, dtype=float), tips=tips)
 
 

@@ -66,6 +66,13 @@ def test_a_reorientation_about_one_cc_point_is_refined_within_tolerance():
     # Sagitta scaling: n sub-moves of the arc leave 55 (1 - cos(23.5 / n deg)) <= 0.01 mm -> n >= 17.
     assert report["points_added"] >= 16
     assert kinematic_reason(report) is None
+    # The inserted rows stay on the spot with the ends' feed and normal, blending the axis.
+    np.testing.assert_allclose(refined.tips[1:], np.tile(path.tips[1], (len(refined) - 1, 1)), atol=1e-12)
+    np.testing.assert_allclose(refined.feed[1:], np.tile([1.0, 0.0, 0.0], (len(refined) - 1, 1)), atol=1e-12)
+    np.testing.assert_allclose(refined.normals[1:], np.tile([0.0, 0.0, 1.0], (len(refined) - 1, 1)), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(refined.axes, axis=1), 1.0, atol=1e-12)
+    tilt = np.degrees(np.arccos(np.clip(refined.axes[1:] @ path.axes[1], -1.0, 1.0)))
+    assert np.all(np.diff(tilt) >= -1e-9)  # moving steadily from one end's axis to the other's
 
 
 def test_refinement_that_cannot_finish_fails_the_run_naming_where():
