@@ -68,6 +68,7 @@ def test_a_reorientation_about_one_cc_point_is_refined_within_tolerance():
     assert kinematic_reason(report) is None
     # The inserted rows stay on the spot with the ends' feed and normal, blending the axis.
     np.testing.assert_allclose(refined.tips[1:], np.tile(path.tips[1], (len(refined) - 1, 1)), atol=1e-12)
+    np.testing.assert_allclose(refined.points[1:], np.tile(path.tips[1], (len(refined) - 1, 1)), atol=1e-12)
     np.testing.assert_allclose(refined.feed[1:], np.tile([1.0, 0.0, 0.0], (len(refined) - 1, 1)), atol=1e-12)
     np.testing.assert_allclose(refined.normals[1:], np.tile([0.0, 0.0, 1.0], (len(refined) - 1, 1)), atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(refined.axes, axis=1), 1.0, atol=1e-12)
