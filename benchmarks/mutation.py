@@ -14,7 +14,8 @@ Usage::
     python benchmarks/mutation.py --all           # every module (hours on two cores)
 
 Prints one JSON object: per module the mutants, killed, survived, timed out,
-the score and the survivors' mutmut ids (``mutmut show ID`` shows one).
+the score (killed, slowly or not, over all mutants) and the survivors' mutmut
+ids (``mutmut show ID`` shows one).
 The tests run with ``CI=true``, so hypothesis explores the same examples on
 every run.
 """
@@ -84,10 +85,11 @@ def results(module: str) -> dict:
     survivors = []
     for mutant_id, status, line in rows:
         counts[STATUS.get(status, status)] = counts.get(STATUS.get(status, status), 0) + 1
-        if status != "ok_killed":
+        if not status.startswith("ok_"):  # "suspicious": killed, but the tests took long
             survivors.append({"id": mutant_id, "line": line + 1, "status": STATUS.get(status, status)})
     total = len(rows)
-    return {"mutants": total, **counts, "score": round(counts["killed"] / total, 4) if total else None,
+    killed = counts["killed"] + counts["suspicious"]
+    return {"mutants": total, **counts, "score": round(killed / total, 4) if total else None,
             "not_killed": survivors}
 
 
