@@ -74,6 +74,24 @@ def test_a_reorientation_about_one_cc_point_is_refined_within_tolerance():
     np.testing.assert_allclose(np.linalg.norm(refined.axes, axis=1), 1.0, atol=1e-12)
     tilt = np.degrees(np.arccos(np.clip(refined.axes[1:] @ path.axes[1], -1.0, 1.0)))
     assert np.all(np.diff(tilt) >= -1e-9)  # moving steadily from one end's axis to the other's
+    assert report["held_poses"] == 0  # no singular cone on this machine
+
+
+def test_inserted_rows_blend_lead_and_tilt_and_belong_to_no_cell():
+    kin = builtin_kinematics("xyzac-trt", singular_cone=0.0)
+    path = reorientation_at_one_point()
+    path.lead_rad = np.array([0.0, 0.1, 0.3])
+    path.tilt_rad = np.array([0.0, -0.2, 0.1])
+    path.cells = np.array([-1, 7, 7])
+    orienter = FixedOrienter(path.tips[1], path.axes[1])
+    refined, _, report = limit_kinematic_error(path, kin, orienter, 0.01)
+    assert report["points_added"] >= 16
+    for name, (start, end) in (("lead_rad", (0.1, 0.3)), ("tilt_rad", (-0.2, 0.1))):
+        values = getattr(refined, name)[1:]
+        assert values[0] == start and values[-1] == end
+        assert np.all(np.diff(values) > 0), name  # between the ends' values, in order
+    np.testing.assert_array_equal(refined.cells, [-1, 7, *[-1] * (len(refined) - 3), 7])
+
 
 
 def test_refinement_that_cannot_finish_fails_the_run_naming_where():
