@@ -96,9 +96,9 @@ class GcodePost(Postprocessor):
     and the program end.
     """
 
-    extension: ClassVar[str] = ".ngc"
-    angle_decimals: ClassVar[int] = 4
-    end_code: ClassVar[str] = "M2"
+    # Each dialect sets its own (no default that one of them could silently inherit).
+    extension: ClassVar[str]
+    angle_decimals: ClassVar[int]
 
     def read_motion(self, data: bytes, source: str) -> ProgramMotion:
         """The program's G0/G1 moves (:func:`csfc_post.rs274_reader.read_rs274`)."""
