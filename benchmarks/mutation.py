@@ -46,10 +46,13 @@ MODULES: dict[str, list[str]] = {
     "plugins/csfc_cutters/flat.py": STRIP_TESTS,
     "plugins/csfc_cutters/bull.py": ["tests/test_strip_ball_bull.py", "tests/test_strip_numeric.py"],
     "plugins/csfc_cutters/_common.py": [*STRIP_TESTS, "tests/test_strip_numeric.py"],
+    # The swept strip narrows the spacing where the local model is too wide.
+    "csfc_core/stages/swept_strip.py": ["tests/test_strip_swept.py"],
     # The verifier: the last check before a program runs.
     "plugins/csfc_verify/verifier.py": VERIFY_TESTS,
     "plugins/csfc_verify/nbuffer.py": VERIFY_TESTS,
-    "plugins/csfc_verify/tool_solid.py": ["tests/test_verify_solid.py", "tests/test_verify_nbuffer.py"],
+    "csfc_core/stages/tool_solid.py": ["tests/test_verify_solid.py", "tests/test_verify_nbuffer.py",
+                                       "tests/test_strip_swept.py"],
     # Cover-and-merge: a vertex left out is an area left uncut.
     "plugins/csfc_paths/cover_merge.py": ["tests/test_paths_cover_merge.py"],
     # Orientation: the gouge check.
