@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from csfc_core.contracts.interfaces import Kinematics
 from csfc_core.contracts.model import MoveKind, Toolpath
+from csfc_core.stages.kinematic_error import chord_distance
 
 FloatArray = NDArray[np.float64]
 
@@ -72,12 +73,7 @@ def _off_chord(kin, a, b, t, tcp, ends):
     """Distance of the tip from the chord and angle (rad) of the axis from the great circle at ``t``."""
     (pa, ka), (pb, kb) = ends
     p, k = _curve(kin, a, b, t, tcp)
-    seg = pb - pa
-    L2 = np.einsum("ij,ij->i", seg, seg)
-    rel = p - pa[:, None, :]
-    u = np.einsum("isj,ij->is", rel, seg) / np.where(L2 > 0, L2, 1.0)[:, None]
-    u = np.clip(np.where(L2[:, None] > 0, u, 0.0), 0.0, 1.0)
-    dist = np.linalg.norm(rel - u[..., None] * seg[:, None, :], axis=-1)
+    dist = chord_distance(p, pa, pb)
     normal = np.cross(ka, kb)
     size = np.linalg.norm(normal, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -59,14 +59,18 @@ def kinematic_error(kin: Kinematics, joints_a: FloatArray, joints_b: FloatArray,
         J = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
         p, _ = kin.forward(J.reshape(-1, 5))
         p = p.reshape(len(a), samples, 3)
-        seg = pb - pa
-        L2 = np.einsum("ij,ij->i", seg, seg)
-        rel = p - pa[:, None, :]
-        u = np.einsum("isj,ij->is", rel, seg) / np.where(L2 > 0, L2, 1.0)[:, None]
-        u = np.clip(np.where(L2[:, None] > 0, u, 0.0), 0.0, 1.0)
-        dist = np.linalg.norm(rel - u[..., None] * seg[:, None, :], axis=-1)
-        out[s : s + chunk] = dist.max(axis=1)
+        out[s : s + chunk] = chord_distance(p, pa, pb).max(axis=1)
     return out
+
+
+def chord_distance(p: FloatArray, pa: FloatArray, pb: FloatArray) -> FloatArray:
+    """Distance (M, S) of points ``p`` (M, S, 3) from the straight segments ``pa pb`` (M, 3)."""
+    seg = pb - pa
+    L2 = np.einsum("ij,ij->i", seg, seg)
+    rel = p - pa[:, None, :]
+    u = np.einsum("isj,ij->is", rel, seg) / np.where(L2 > 0, L2, 1.0)[:, None]
+    u = np.clip(np.where(L2[:, None] > 0, u, 0.0), 0.0, 1.0)
+    return np.linalg.norm(rel - u[..., None] * seg[:, None, :], axis=-1)
 
 
 def _unit(v: FloatArray) -> FloatArray:
