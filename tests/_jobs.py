@@ -71,28 +71,9 @@ generator = "iso-parametric"
 #: Zigzag tracks along v on an iso-parametric grid as coarse as W <= T allows across them
 #: (30 x 30 mm bump, flat end, lead 10 degrees): the tracks are nearly a strip width apart,
 #: so the verified scallop comes close to h (about 0.89 h) and measures the strip model.
-TIGHT_ZIGZAG_JOB = """\
-[surface]
-kind = "expression"
-x = "30*u"
-y = "30*v"
-z = "2*exp(-((u - 0.5)**2 + (v - 0.5)**2)/0.08)"
-
-[cutter]
-kind = "flat"
-radius = 3.0
-
-[tolerance]
-scallop = 0.1
-
-[orientation]
-lead = 10.0
-
-[grid]
-generator = "iso-parametric"
-direction = "v"
-
-[path]
-strategy = "zigzag"
-direction = "v"
-"""
+TIGHT_ZIGZAG_JOB = (
+    SMALL_JOB.replace("scallop = 0.2", "scallop = 0.1")
+    .replace("lead = 2.0", "lead = 10.0")
+    .replace('generator = "iso-parametric"', 'generator = "iso-parametric"\ndirection = "v"')
+    .replace('strategy = "zigzag"', 'strategy = "zigzag"\ndirection = "v"')
+)

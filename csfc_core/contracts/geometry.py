@@ -214,3 +214,12 @@ def singular_mask(d: Derivatives) -> NDArray[np.bool_]:
         if extra is not None:
             finite &= np.all(np.isfinite(extra), -1)
     return ~finite | ~(c > SINGULAR_RELATIVE_AREA * scale) | ~(scale > 0)
+
+
+def uv_step(Su: FloatArray, Sv: FloatArray, vec: FloatArray) -> FloatArray:
+    """The (u, v) step (..., 2) whose image ``du Su + dv Sv`` is nearest to the 3-D vector ``vec``
+    (least squares: exact for a tangent vector)."""
+    E, F, G = _dot(Su, Su), _dot(Su, Sv), _dot(Sv, Sv)
+    a, b = _dot(Su, vec), _dot(Sv, vec)
+    det = E * G - F * F
+    return np.stack([(G * a - F * b) / det, (E * b - F * a) / det], axis=-1)

@@ -50,6 +50,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from csfc_core.contracts.geometry import uv_step
 from csfc_core.stages.batches import in_chunks
 from csfc_core.stages.tool_solid import ToolSolid
 
@@ -81,10 +82,8 @@ def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def _uv_of(g, vec: FloatArray) -> FloatArray:
-    """The (u, v) step whose image is the tangent vector ``vec`` (least squares)."""
-    a, b = _dot(g.d.Su, vec), _dot(g.d.Sv, vec)
-    det = g.E * g.G - g.F * g.F
-    return np.stack([(g.G * a - g.F * b) / det, (g.E * b - g.F * a) / det], axis=-1)
+    """The (u, v) step whose image is the tangent vector ``vec``."""
+    return uv_step(g.d.Su, g.d.Sv, vec)
 
 
 def tangent_frame(g) -> tuple[FloatArray, FloatArray]:

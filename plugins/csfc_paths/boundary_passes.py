@@ -47,6 +47,7 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
+from csfc_core.contracts.geometry import uv_step
 from csfc_core.contracts.interfaces import PathRequest
 
 FloatArray = NDArray[np.float64]
@@ -424,12 +425,7 @@ def leading_cc_points(request: PathRequest, uv: FloatArray, closed: bool) -> Flo
 def _uv_steps(surface, uv: FloatArray, step: FloatArray) -> FloatArray:
     """(u, v) steps whose images are the tangent 3-D steps ``step`` (least squares)."""
     d = surface.derivatives(uv[:, 0], uv[:, 1], order=1)
-    E = np.einsum("ij,ij->i", d.Su, d.Su)
-    F = np.einsum("ij,ij->i", d.Su, d.Sv)
-    G = np.einsum("ij,ij->i", d.Sv, d.Sv)
-    a, b = np.einsum("ij,ij->i", d.Su, step), np.einsum("ij,ij->i", d.Sv, step)
-    det = E * G - F * F
-    return np.column_stack([(G * a - F * b) / det, (E * b - F * a) / det])
+    return uv_step(d.Su, d.Sv, step)
 
 
 def finish_boundaries(request: PathRequest, chains: Sequence[tuple], plan: BoundaryPlan | None = None) -> tuple[list[tuple], dict]:
