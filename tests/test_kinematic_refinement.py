@@ -7,7 +7,7 @@ import pytest
 
 from _gcode import toolpath_from, unit_axes
 from csfc_core.contracts.model import MoveKind, Poses, Toolpath
-from csfc_core.stages.kinematic_error import kinematic_error, limit_kinematic_error
+from csfc_core.stages.kinematic_error import REFINE_SHARE, kinematic_error, limit_kinematic_error
 from csfc_core.stages.verdict import judge, kinematic_reason, unverified
 from csfc_machines.plugin import builtin_kinematics
 
@@ -60,8 +60,9 @@ def test_a_reorientation_about_one_cc_point_is_refined_within_tolerance():
     # The policy would give the midpoint the pose of the first end: splitting must blend instead.
     orienter = FixedOrienter(path.tips[1], path.axes[1])
     refined, J, report = limit_kinematic_error(path, kin, orienter, 0.01)
-    assert report["segments_over_tolerance"] == 0 and report["max_error_mm"] <= 0.01
-    err = kinematic_error(kin, J[1:-1], J[2:])
+    assert report["segments_over_tolerance"] == 0 and report["max_error_mm"] <= REFINE_SHARE * 0.01
+    # Measured four times as densely as the refinement does, the moves keep the margin's worth.
+    err = kinematic_error(kin, J[1:-1], J[2:], samples=48)
     assert err.max() <= 0.01
     # Sagitta scaling: n sub-moves of the arc leave 55 (1 - cos(23.5 / n deg)) <= 0.01 mm -> n >= 17.
     assert report["points_added"] >= 16

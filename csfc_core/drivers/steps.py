@@ -75,7 +75,7 @@ def build_strip(job: Job, surface: Surface, cutter: CutterModel):
     o = job["orientation"]
     return ScallopStrip(
         surface, cutter, job.scallop, lead_deg=o["lead"], tilt_deg=o["tilt"], fixed_lead=o["fixed_lead"],
-        swept=job["tolerance"]["strip"] == "swept", source=job.source,
+        swept=job["tolerance"]["strip"] == "swept", gouge_tolerance=job.gouge_tolerance, source=job.source,
     )
 
 

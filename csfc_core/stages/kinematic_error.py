@@ -224,6 +224,13 @@ def _primary_sense(kin: Kinematics, direction: FloatArray) -> float:
     return 1.0 if J[1, col] > J[0, col] else -1.0
 
 
+#: Refinement aims at this share of the kinematic tolerance: its measure (``samples`` interior
+#: points of a move) under-estimates a move's bulge, and the program the machine runs, read back and
+#: measured densely (:mod:`csfc_core.stages.joint_space`), must still be within the tolerance
+#: (Example 1's hilbert paths, refined to the full tolerance, ran 0.1010-0.1015 mm against 0.1 mm).
+REFINE_SHARE = 0.95
+
+
 def limit_kinematic_error(
     path: Toolpath, kin: Kinematics, orienter: OrientationPolicy, tolerance: float, *, max_levels: int = 12,
     samples: int = 12, cutter: Cutter | None = None, chord: float | None = None,
@@ -249,13 +256,14 @@ def limit_kinematic_error(
         cutting = path.kinds[1:] != MoveKind.RAPID
         err = np.zeros(len(path) - 1)
         err[cutting] = kinematic_error(kin, joints[:-1][cutting], joints[1:][cutting], samples)
-        bad = np.flatnonzero(err > tolerance)
+        bad = np.flatnonzero(err > REFINE_SHARE * tolerance)
         if len(bad) == 0 or levels >= max_levels:
             break
         desired = _insert_after(desired, bad, _midpoints(desired, bad, orienter))
         path, joints, held = solve_joints(desired, kin, cutter, chord)
         added += len(bad)
         levels += 1
+    bad = bad[err[bad] > tolerance]  # within the tolerance, short of the target: still a pass
     report.update(
         points_added=added,
         levels=levels,

@@ -124,8 +124,13 @@ class ScallopStrip:
     swept : bool
         Narrow :meth:`spacing_limit` where the tool swept along a straight pass
         over the true surface cuts a narrower strip than the local model
-        (:class:`~csfc_core.stages.swept_strip.SweptCorrection`). Off by
-        default here; jobs turn it on (``[tolerance] strip = "swept"``).
+        (:class:`~csfc_core.stages.swept_strip.SweptCorrection`), and raise
+        the lead where the whole tool needs more than the local rule's to
+        clear the surface (:class:`~csfc_core.stages.gouge_free_lead.GougeFreeLead`).
+        Off by default here; jobs turn it on (``[tolerance] strip = "swept"``).
+    gouge_tolerance : float
+        How deep (mm) the tool may dip into the surface (the job's
+        ``[orientation] gouge_tolerance``); used by the swept model's lead.
     source : str, optional
         The job file named in error messages.
     """
@@ -140,6 +145,7 @@ class ScallopStrip:
         fixed_lead: bool = False,
         swept: bool = False,
         *,
+        gouge_tolerance: float = 0.005,
         source: str | None = None,
     ):
         if not (math.isfinite(scallop) and scallop > 0):
@@ -155,7 +161,11 @@ class ScallopStrip:
         self.tilt_rad = math.radians(tilt_deg)
         self.fixed_lead = bool(fixed_lead)
         self.swept = bool(swept)
+        self.gouge_tolerance = float(gouge_tolerance)
         self._correction = None
+        self._lead_field = None
+        self._lattice = None
+        self._measuring = False
         self.source = source
         self._threads = bool(getattr(surface, "thread_safe", True))
 
@@ -171,9 +181,10 @@ class ScallopStrip:
         """Derivatives, normal and fundamental forms at (u, v) (one evaluation)."""
         return self.surface.fundamental_forms(u, v)
 
-    def _lead_from(self, g: LocalGeometry, *, for_strip: bool = True) -> FloatArray:
-        """The lead at each point. With ``for_strip`` a fixed lead that would
-        gouge gives NaN, so no width is ever computed for a gouging pose."""
+    def local_lead(self, g: LocalGeometry, *, for_strip: bool = True) -> FloatArray:
+        """The local rule's lead ``max(lam0, lam_min)`` (``lam0`` if fixed) at each point. With
+        ``for_strip`` a fixed lead that would gouge gives NaN, so no width is ever computed for
+        a gouging pose."""
         k = largest_curvature(g)
         lam_min = self.cutter.min_lead(np.maximum(k, 0.0))
         if not self.fixed_lead:
@@ -182,6 +193,51 @@ class ScallopStrip:
         if for_strip:
             ok &= lam_min <= self.lead0_rad + 1e-12
         return np.where(ok, self.lead0_rad, np.nan)
+
+    def _lead_from(self, g: LocalGeometry, u: ArrayLike, v: ArrayLike, feed: FloatArray | None = None, *,
+                   for_strip: bool = True, sense: bool = False) -> FloatArray:
+        """The lead at each point: the local rule's, raised where the swept model found that the
+        tool's heel needs more (:class:`~csfc_core.stages.gouge_free_lead.GougeFreeLead`) for
+        the feed ``feed`` (3-D vectors) run in its own sense (``sense``) or in either (a width
+        for the grid, whose tracks may run either way); for every feed where ``feed`` is None."""
+        lead = self.local_lead(g, for_strip=for_strip)
+        field = self._lead_field
+        if field is None:
+            return lead
+        if feed is None:
+            heel = field(u, v)
+        else:
+            theta = self._feed_angle(g, feed)
+            heel = field(u, v, theta)
+            if not sense:
+                heel = np.maximum(heel, field(u, v, theta + np.pi))
+        return np.where(np.isfinite(lead), np.maximum(lead, heel), lead)
+
+    @staticmethod
+    def _feed_angle(g: LocalGeometry, feed: FloatArray) -> FloatArray:
+        """Feed angle (rad) from ``e_u = Su / |Su|`` towards ``e_v = n x e_u``."""
+        e_u = _unit(g.d.Su)
+        return np.arctan2(_dot(feed, np.cross(g.n, e_u)), _dot(feed, e_u))
+
+    def _ensure_lead_field(self) -> None:
+        """Measure the whole tool's gouge-free lead once, before any width or pose uses it
+        (outside the chunked batches: they must not start batches of their own)."""
+        if self.swept and not self.fixed_lead and self._lead_field is None and not self._measuring:
+            from csfc_core.stages.gouge_free_lead import GougeFreeLead
+
+            self._measuring = True
+            try:
+                self._lead_field = GougeFreeLead(self, self.lattice(), self.gouge_tolerance)
+            finally:
+                self._measuring = False
+
+    def lattice(self):
+        """The swept model's lattice (:func:`~csfc_core.stages.swept_strip.correction_lattice`), made once."""
+        if self._lattice is None:
+            from csfc_core.stages.swept_strip import correction_lattice
+
+            self._lattice = correction_lattice(self)
+        return self._lattice
 
     def _halfwidths_from(self, g: LocalGeometry, feed: FloatArray, lead: FloatArray):
         x = feed - _dot(feed, g.n)[..., None] * g.n
@@ -208,14 +264,16 @@ class ScallopStrip:
         curvature over all directions); ``feed`` only sets the shape.
         """
         u, v, _ = self._broadcast(u, v, feed)
-        lead = self._lead_from(self.geometry(u, v), for_strip=False)
+        self._ensure_lead_field()
+        lead = self._lead_from(self.geometry(u, v), u, v, feed, for_strip=False, sense=True)
         return lead, np.full_like(lead, self.tilt_rad)
 
     def pose(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """(tips, axes, lead, tilt): the CL points and unit tool axes for CC points and feeds."""
         u, v, feed = self._broadcast(u, v, feed)
+        self._ensure_lead_field()
         g = self.geometry(u, v)
-        lead = self._lead_from(g, for_strip=False)
+        lead = self._lead_from(g, u, v, feed, for_strip=False, sense=True)
         tilt = np.full_like(lead, self.tilt_rad)
         tips, axes = self.cutter.tool_pose(g.d.S, g.n, feed, lead, tilt)
         return tips, axes, lead, tilt
@@ -269,12 +327,14 @@ class ScallopStrip:
                     source=self.source,
                     field="orientation.lead",
                 )
-        return self._lead_from(g, for_strip=False)
+        self._ensure_lead_field()
+        return self._lead_from(g, u, v, for_strip=False)
 
     # ----------------------------------------------------------------- widths
     def halfwidths(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Left (+y_l) and right strip widths (mm) for 3-D feed vectors."""
         u, v, feed = self._broadcast(u, v, feed)
+        self._ensure_lead_field()
         shape = u.shape
         wl, wr = _in_chunks(
             self._halfwidths_flat, u.size, CHUNK_POINTS, u.ravel(), v.ravel(), feed.reshape(-1, 3), threads=self._threads
@@ -283,7 +343,7 @@ class ScallopStrip:
 
     def _halfwidths_flat(self, u: FloatArray, v: FloatArray, feed: FloatArray) -> tuple[FloatArray, FloatArray]:
         g = self.geometry(u, v)
-        return self._halfwidths_from(g, feed, self._lead_from(g))
+        return self._halfwidths_from(g, feed, self._lead_from(g, u, v, feed))
 
     def width(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> FloatArray:
         """Total strip width ``w = w_l + w_r`` (mm); ``feed`` (..., 3) is projected
@@ -294,6 +354,7 @@ class ScallopStrip:
     def width_uv(self, u: ArrayLike, v: ArrayLike, du: ArrayLike, dv: ArrayLike) -> FloatArray:
         """:meth:`width` for the feed ``du Su + dv Sv`` given in parameter space."""
         u, v, du, dv = np.broadcast_arrays(*(np.asarray(a, float) for a in (u, v, du, dv)))
+        self._ensure_lead_field()
         (w,) = _in_chunks(
             self._width_uv_flat, u.size, CHUNK_POINTS, u.ravel(), v.ravel(), du.ravel(), dv.ravel(), threads=self._threads
         )
@@ -302,7 +363,7 @@ class ScallopStrip:
     def _width_uv_flat(self, u, v, du, dv) -> tuple[FloatArray]:
         g = self.geometry(u, v)
         feed = du[..., None] * g.d.Su + dv[..., None] * g.d.Sv
-        wl, wr = self._halfwidths_from(g, feed, self._lead_from(g))
+        wl, wr = self._halfwidths_from(g, feed, self._lead_from(g, u, v, feed))
         return (wl + wr,)
 
     def chord(self, uv_a: ArrayLike, uv_b: ArrayLike) -> FloatArray:
@@ -318,9 +379,10 @@ class ScallopStrip:
         a, b = np.asarray(uv_a, float), np.asarray(uv_b, float)
         chord = self.surface.point(b[..., 0], b[..., 1]) - self.surface.point(a[..., 0], a[..., 1])
         m = 0.5 * (a + b)
+        self._ensure_lead_field()
         g = self.geometry(m[..., 0], m[..., 1])
         feed = np.cross(g.n, chord)  # tangent and perpendicular to the chord
-        wl, wr = self._halfwidths_from(g, feed, self._lead_from(g))
+        wl, wr = self._halfwidths_from(g, feed, self._lead_from(g, m[..., 0], m[..., 1], feed))
         if not self.swept:
             return wl + wr
         return (wl + wr) * self.swept_factor(m[..., 0], m[..., 1], feed, g)
@@ -331,8 +393,9 @@ class ScallopStrip:
         from csfc_core.stages.swept_strip import SweptCorrection, tangent_frame
 
         u, v, feed = self._broadcast(u, v, feed)
+        self._ensure_lead_field()
         if self._correction is None:
-            self._correction = SweptCorrection(self)
+            self._correction = SweptCorrection(self, self.lattice())
         g = self.geometry(u, v) if g is None else g
         e_u, e_v = tangent_frame(g)
         theta = np.arctan2(_dot(feed, e_v), _dot(feed, e_u))
@@ -350,6 +413,7 @@ class ScallopStrip:
             "nodes_swept_share": float(np.mean(~c.screened)),
             "nodes_narrowed_share": float(np.mean(c.measured.min(axis=-1) < 0.999)),
             "smallest_factor": float(c.measured.min()),
+            **({"lead": self._lead_field.summary()} if self._lead_field is not None else {}),
         }
 
     # ----------------------------------------------------------- footprint
@@ -363,7 +427,7 @@ class ScallopStrip:
         """
         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
         g = self.geometry(u, v)
-        lead = self._lead_from(g, for_strip=False)
+        lead = self.local_lead(g, for_strip=False)
         cutter = self.cutter.cutter
         corner = float(cutter.corner_radius)
         reach = footprint_reach(float(cutter.radius) - corner, corner, np.nan_to_num(lead), self.tilt_rad, largest_curvature(g), self.scallop)
@@ -373,7 +437,7 @@ class ScallopStrip:
         """How far behind the CC point (mm) the pass's left and right strip edges
         are cut (:func:`csfc_core.stages.footprint.footprint_trail`, on the tangent plane)."""
         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
-        lead = self._lead_from(self.geometry(u, v), for_strip=False)
+        lead = self.local_lead(self.geometry(u, v), for_strip=False)
         cutter = self.cutter.cutter
         corner = float(cutter.corner_radius)
         left, right = footprint_trail(float(cutter.radius) - corner, corner, np.nan_to_num(lead), self.tilt_rad, self.scallop)
@@ -390,6 +454,7 @@ class ScallopStrip:
         Returns the unit 3-D feed (..., 3) and ``w_max`` (...).
         """
         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        self._ensure_lead_field()
         feed, w_best = _in_chunks(
             lambda a, b: self._best_flat(a, b, samples), u.size, BEST_CHUNK, u.ravel(), v.ravel(), threads=self._threads
         )
@@ -404,7 +469,7 @@ class ScallopStrip:
         a = g.normal_curvature_3d(e1)
         c = g.normal_curvature_3d(e2)
         b = g.normal_curvature_3d(e1 + e2) - 0.5 * (a + c)
-        lead = self._lead_from(g)
+        lead = self.local_lead(g)
         tilt = np.full_like(lead, self.tilt_rad)
         # Principal directions: tan(2 phi) = -2b / (c - a) extremises kappa across the feed.
         phi_p = 0.5 * np.arctan2(-2.0 * b, c - a)
@@ -414,12 +479,16 @@ class ScallopStrip:
             axis=1,
         )
 
+        field = self._lead_field
+
         def w(phi: FloatArray) -> FloatArray:
             s, co = np.sin(phi), np.cos(phi)
             kappa = a[:, None] * s * s - 2.0 * b[:, None] * s * co + c[:, None] * co * co
-            wl, wr = self.cutter.strip_halfwidths(
-                kappa, self.scallop, np.broadcast_to(lead[:, None], phi.shape), np.broadcast_to(tilt[:, None], phi.shape)
-            )
+            lam = np.broadcast_to(lead[:, None], phi.shape)
+            if field is not None:  # the heel's lead for this feed, run either way
+                heel = np.maximum(field(u[:, None], v[:, None], phi), field(u[:, None], v[:, None], phi + np.pi))
+                lam = np.where(np.isfinite(lam), np.maximum(lam, heel), lam)
+            wl, wr = self.cutter.strip_halfwidths(kappa, self.scallop, lam, np.broadcast_to(tilt[:, None], phi.shape))
             return np.where(np.isnan(wl + wr), -np.inf, wl + wr)
 
         values = w(phis)

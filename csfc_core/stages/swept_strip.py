@@ -234,6 +234,21 @@ QUADRIC_SHARE = 0.02
 BEND = 0.02
 
 
+def correction_lattice(strip) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """The nodes along u and along v (about :data:`LATTICE_STEP` tool radii apart on the
+    surface, at most :data:`MAX_NODES` each) and which nodes are screened as quadric-like."""
+    (u0, u1), (v0, v1) = strip.surface.domain
+    su, sv = np.linspace(u0, u1, 9), np.linspace(v0, v1, 9)
+    U, V = np.meshgrid(su, sv, indexing="ij")
+    d = strip.surface.derivatives(U.ravel(), V.ravel(), order=1)
+    step = LATTICE_STEP * float(strip.cutter.cutter.radius)
+    nu = int(min(MAX_NODES, max(2, np.ceil((u1 - u0) * np.nanmean(np.linalg.norm(d.Su, axis=-1)) / step) + 1)))
+    nv = int(min(MAX_NODES, max(2, np.ceil((v1 - v0) * np.nanmean(np.linalg.norm(d.Sv, axis=-1)) / step) + 1)))
+    u, v = np.linspace(u0, u1, nu), np.linspace(v0, v1, nv)
+    U, V = np.meshgrid(u, v, indexing="ij")
+    return u, v, _quadric_like(strip, U.ravel(), V.ravel()).reshape(U.shape)
+
+
 class SweptCorrection:
     """The factor by which the swept tool's strip is narrower than the local model's.
 
@@ -251,19 +266,10 @@ class SweptCorrection:
     factor measured at any corner of the lattice cell a query falls in.
     """
 
-    def __init__(self, strip):
+    def __init__(self, strip, lattice: tuple[FloatArray, FloatArray, NDArray[np.bool_]] | None = None):
         self.strip = strip
-        (u0, u1), (v0, v1) = strip.surface.domain
-        su, sv = np.linspace(u0, u1, 9), np.linspace(v0, v1, 9)
-        U, V = np.meshgrid(su, sv, indexing="ij")
-        d = strip.surface.derivatives(U.ravel(), V.ravel(), order=1)
-        R = float(strip.cutter.cutter.radius)
-        step = LATTICE_STEP * R
-        nu = int(min(MAX_NODES, max(2, np.ceil((u1 - u0) * np.nanmean(np.linalg.norm(d.Su, axis=-1)) / step) + 1)))
-        nv = int(min(MAX_NODES, max(2, np.ceil((v1 - v0) * np.nanmean(np.linalg.norm(d.Sv, axis=-1)) / step) + 1)))
-        self.u, self.v = np.linspace(u0, u1, nu), np.linspace(v0, v1, nv)
-        U, V = np.meshgrid(self.u, self.v, indexing="ij")
-        self.screened = _quadric_like(strip, U.ravel(), V.ravel()).reshape(U.shape)
+        self.u, self.v, self.screened = lattice if lattice is not None else correction_lattice(strip)
+        nu, nv = len(self.u), len(self.v)
         measured = np.ones((nu, nv, BINS))
         todo = np.flatnonzero(~self.screened.ravel())
         if len(todo):
@@ -307,7 +313,7 @@ def facing_ratio(strip, u: FloatArray, v: FloatArray, theta: FloatArray) -> Floa
     g = strip.geometry(u, v)
     e_u, e_v = tangent_frame(g)
     feed = np.cos(theta)[:, None] * e_u + np.sin(theta)[:, None] * e_v
-    ml, mr = strip._halfwidths_from(g, feed, strip._lead_from(g))
+    ml, mr = strip._halfwidths_from(g, feed, strip._lead_from(g, u, v, feed))
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = facing / (ml + mr)
     return np.where(np.isfinite(ratio), np.minimum(ratio, 1.0), 1.0)
