@@ -13,8 +13,9 @@ projected onto the tangent plane, ``z_l`` = normal, ``y_l = z_l x x_l``), the
 signed normal curvature across the feed (in ``y_l``; positive = concave) and
 the largest concave principal curvature ``k_max = max(k1, 0)`` that sets the
 gouge-free inclination ``lam_min = cutter.min_lead(k_max)`` (``asin(r k_max)``
-for a flat end). The lead is ``max(lead0, lam_min)`` unless it is fixed.
-Widths are arc lengths on the surface, as the cutter plugins define them.
+for a flat end). The lead is ``max(lead0, lam_min)`` unless it is fixed; the
+swept model raises it, per feed direction, where the tool's heel needs more
+(:mod:`csfc_core.stages.gouge_free_lead`). Widths are arc lengths on the surface, as the cutter plugins define them.
 Large batches are split into chunks run on ``CSFC_THREADS`` threads
 (:mod:`csfc_core.stages.batches`); a surface that cannot be evaluated from
 several threads at once sets ``thread_safe = False``.
@@ -260,8 +261,9 @@ class ScallopStrip:
     def orientation(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """(lead, tilt) in radians: ``lead = max(lam0, lam_min)`` (``lam0`` if fixed).
 
-        The lead does not depend on the feed (``k_max`` is the largest
-        curvature over all directions); ``feed`` only sets the shape.
+        The local rule's lead does not depend on the feed (``k_max`` is the
+        largest curvature over all directions); the swept model's heel lead
+        does, and is taken for ``feed`` in its own sense.
         """
         u, v, _ = self._broadcast(u, v, feed)
         self._ensure_lead_field()
