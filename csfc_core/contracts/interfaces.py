@@ -16,7 +16,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, ClassVar, Protocol
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, Mapping, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -208,6 +208,21 @@ class PathStrategy(Plugin):
     @abstractmethod
     def plan(self, request: PathRequest) -> Toolpath:
         """Return the ordered tool path of CC points (orientation not yet set)."""
+
+    def grid_direction(self, options: Mapping[str, Any]) -> str:
+        """The grid families this path feeds along, as a grid generator's ``direction``.
+
+        ``"both"`` (the default): the path crosses from track to track in both
+        families, as a space-filling curve does, so neighbouring nodes of
+        either family must lie within the strip width ``T`` of each other.
+        ``"u"`` or ``"v"``: the path runs tracks along that family only; the
+        strip width bounds the spacing across the tracks, and along them the
+        chord tolerance does. The pipeline hands this to the grid generator
+        when the job does not set ``[grid] direction``, and refuses a job
+        whose grid direction contradicts it. ``options`` are the job's
+        ``[path]`` options of this strategy, defaults filled in.
+        """
+        return "both"
 
 
 # --------------------------------------------------------------- orientation

@@ -8,7 +8,9 @@ replaced; its own files (``toolpath.cl``, ``report.json``, programs, plots,
 A cell's grid and path sections: the cell's generator (strategy), the job's
 own options of that section if the job names the same plugin, then
 ``[compare] grid_options`` (``path_options``) for the plugin and for the cell
-(``"<grid>-<strategy>"``), later ones winning. Cells whose grid sections agree
+(``"<grid>-<strategy>"``), later ones winning; the grid's ``direction``, unless
+set, is the one the cell's path feeds along (:func:`~csfc_core.drivers.steps.grid_options`),
+as in a run. Cells whose grid sections agree
 share one grid, made once (by default: one grid per generator). Groups of
 cells sharing a grid run in parallel processes (``--jobs``, default one per
 core); a cell that fails is reported
@@ -145,15 +147,24 @@ def _cell_section(job: Job, section: str, plugin: str, *extra: Mapping[str, Any]
 
 def cell_jobs(job: Job, registry: Registry, cells: list[Cell]) -> list[Job]:
     """The validated job of every cell (bad options fail here, before anything runs)."""
-    grid_options = _option_tables(job, registry, "grid_options", "grid")
+    from csfc_core.drivers.steps import grid_options
+
+    grid_tables = _option_tables(job, registry, "grid_options", "grid")
     path_options = _option_tables(job, registry, "path_options", "path")
     jobs = []
     for cell in cells:
         raw = {k: dict(v) if isinstance(v, dict) else v for k, v in job.raw.items()}
-        raw["grid"] = _cell_section(job, "grid", cell.grid, grid_options.get(cell.grid, {}), grid_options.get(cell.folder, {}))
+        raw["grid"] = _cell_section(job, "grid", cell.grid, grid_tables.get(cell.grid, {}), grid_tables.get(cell.folder, {}))
         raw["path"] = _cell_section(job, "path", cell.strategy, path_options.get(cell.strategy, {}), path_options.get(cell.folder, {}))
         try:
-            jobs.append(validate_job(raw, source=job.source, base_dir=job.base_dir, registry=registry, name=job.name))
+            cell_job = validate_job(raw, source=job.source, base_dir=job.base_dir, registry=registry, name=job.name)
+            # The grid follows the path's families, as in a run; written into the cell's job, so
+            # that cells share a grid only where their grids agree.
+            direction = grid_options(cell_job, registry).get("direction")
+            if direction is not None and "direction" not in raw["grid"]:
+                raw["grid"]["direction"] = direction
+                cell_job = validate_job(raw, source=job.source, base_dir=job.base_dir, registry=registry, name=job.name)
+            jobs.append(cell_job)
         except InputError as exc:
             raise InputError(f"{exc.reason} (in cell {cell.folder})", source=exc.source, field=exc.field) from None
     return jobs

@@ -136,6 +136,8 @@ def run_job(
     if notify is not None:
         state.notify = notify
     first = 0
+    if reuse is None:
+        steps.grid_options(job, registry)  # a grid that contradicts the path: refused before any work
     if reuse is not None:
         setup, state.grid, state.timing["grid_s"] = reuse
         state.adopt(setup)

@@ -81,19 +81,45 @@ def build_strip(job: Job, surface: Surface, cutter: CutterModel):
 
 def prepare(job: Job, registry: Registry) -> Setup:
     """Build and check surface, region, cutter and strip model (no files written)."""
+    grid_options(job, registry)  # a grid that contradicts the path is refused before any work
     state = RunState(job, registry)
     for stage in (surface_stage, region_stage, strip_stage):
         stage(state)
     return state.setup
 
 
+def grid_options(job: Job, registry: Registry) -> dict[str, Any]:
+    """The grid generator's options for ``job``: the job's, with the region's corners, and with
+    ``direction`` from the path strategy (:meth:`PathStrategy.grid_direction`) where the
+    generator has that option and the job leaves it unset, so that the grid is constrained in
+    the families the path feeds along. A grid direction that contradicts the path's is an error:
+    a one-direction grid under a space-filling path, or tracks across the constrained family."""
+    options = dict(job.plugin_options("grid"))
+    if job["region"]["corners"] is not None:
+        options.setdefault("corners", job["region"]["corners"])
+    if "direction" not in options:
+        return options  # a generator without the option: it decides alone
+    strategy = registry.load("path", job.plugin_name("path"))()
+    wanted = strategy.grid_direction({k: v for k, v in job.plugin_options("path").items() if v is not None})
+    given = (job.raw.get("grid") or {}).get("direction")
+    if given is None:
+        options["direction"] = wanted
+    elif given != wanted and not (given == "both" and wanted in ("u", "v")):
+        need = "crosses both grid families" if wanted == "both" else f'runs its tracks along {wanted} (direction = "{wanted}")'
+        raise InputError(
+            f'is "{given}", but the {job.plugin_name("path")} path {need}: leave it unset and the grid '
+            f"follows the path",
+            source=job.source,
+            field="grid.direction",
+        )
+    return options
+
+
 def make_grid(setup: Setup, registry: Registry, progress: Progress = no_progress) -> Grid:
     job = setup.job
     generator = registry.load("grid", job.plugin_name("grid"))()
     shape = job["grid"]["shape"]
-    options = dict(job.plugin_options("grid"))
-    if job["region"]["corners"] is not None:
-        options.setdefault("corners", job["region"]["corners"])
+    options = grid_options(job, registry)
     request = GridRequest(
         surface=setup.surface,
         region=setup.region,

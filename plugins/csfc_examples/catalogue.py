@@ -48,19 +48,15 @@ generator = "harmonic"
 strategy = "csfc"
 
 # The paper's Table 1 (iso-parametric and harmonic grids x vertical zigzag and
-# CSFC) plus the other built-in generators and strategies. A zigzag's grid is
-# constrained across its tracks only (tracks along v: the paper's "vertical").
+# CSFC) plus the other built-in generators and strategies. Each grid follows
+# its path: a zigzag's (tracks along v, the paper's "vertical") is constrained
+# across its tracks only, a space-filling curve's in both families.
 [compare]
 grids = ["iso-parametric", "harmonic", "winslow"]
 strategies = ["zigzag", "csfc", "adaptive-sfc", "spiral", "hilbert"]
 
 [compare.path_options]
 zigzag = { direction = "v" }
-
-[compare.grid_options]
-"iso-parametric-zigzag" = { direction = "v" }
-"harmonic-zigzag" = { direction = "v" }
-"winslow-zigzag" = { direction = "v" }
 """
 
 

@@ -87,7 +87,9 @@ def direction_options() -> list[Option]:
             "direction",
             STRING,
             "Which node pairs must satisfy W <= T: `both` (space-filling curve), `v` (zigzag tracks along v: "
-            "the constraint applies across them, between u-neighbours) or `u`.",
+            "the constraint applies across them, between u-neighbours) or `u`. Unset, the grid follows the "
+            "path strategy's families (a zigzag's tracks, both for the others); a value that contradicts "
+            "the path is an error.",
             "both",
             choices=("both", "u", "v"),
         ),

@@ -142,6 +142,10 @@ class ZigzagStrategy(PathStrategy):
         ]
     )
 
+    def grid_direction(self, options) -> str:
+        """Tracks along ``direction``: the grid is constrained across them only."""
+        return str(options.get("direction") or self.options.defaults()["direction"])
+
     def plan(self, request: PathRequest) -> Toolpath:
         opts = read_options(self.options, request)
         grid = request.grid
