@@ -20,9 +20,6 @@ JOB = BUMP_JOB + """\
 [compare]
 grids = ["iso-parametric"]
 strategies = ["zigzag", "csfc", "spiral"]
-
-[compare.grid_options]
-"iso-parametric-zigzag" = { direction = "v" }
 """
 
 CELL_FILES = {"toolpath.cl", "report.json", "report.html", "grid.png", "toolpath.png", "scallop.png", "grid.npz", "small.ngc"}
@@ -149,10 +146,11 @@ def test_a_failing_cell_is_reported_in_its_row(tmp_path, monkeypatch):
 
 
 def test_cell_options_are_checked_before_anything_runs(tmp_path):
-    bad_key = JOB + '"iso-parametric-zigzzag" = { direction = "v" }\n'
+    with_options = JOB + '\n[compare.grid_options]\n"iso-parametric-zigzag" = { direction = "v" }\n'
+    bad_key = with_options + '"iso-parametric-zigzzag" = { direction = "v" }\n'
     with pytest.raises(InputError, match=r"compare\.grid_options\.iso-parametric-zigzzag: .*did you mean 'iso-parametric-zigzag'"):
         run_compare(job_of(bad_key), default_registry(), tmp_path / "a")
-    bad_value = JOB.replace('{ direction = "v" }', '{ direction = "w" }')
+    bad_value = with_options.replace('{ direction = "v" }', '{ direction = "w" }')
     with pytest.raises(InputError, match=r"grid\.direction: .*in cell iso-parametric-zigzag"):
         run_compare(job_of(bad_value), default_registry(), tmp_path / "b")
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
@@ -165,6 +163,7 @@ def test_path_options_follow_the_strategy():
     cells = matrix(job, default_registry(), None, ["zigzag", "spiral", "csfc"])
     jobs = {c.strategy: j for c, j in zip(cells, cell_jobs(job, default_registry(), cells))}
     assert jobs["zigzag"]["path"]["direction"] == "u"
+    assert jobs["zigzag"]["grid"]["direction"] == "u"  # the grid follows the tracks
     assert jobs["spiral"]["path"]["inward"] is False  # the job's own options for its own strategy
     assert "inward" not in jobs["csfc"]["path"]  # ...and not for another strategy
 
