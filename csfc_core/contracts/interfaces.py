@@ -394,6 +394,24 @@ class Verifier(Plugin):
     def verify(self, request: VerifyRequest) -> dict[str, Any]:
         """Return the verification report (JSON-serialisable)."""
 
+    def machined_mesh(self) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """The surface as the last :meth:`verify` machined it, for ``[output] stl``.
+
+        Returns
+        -------
+        vertices : (n, 3) float array
+            Points of the machined surface (mm).
+        triangles : (m, 3) int array
+            Vertex indices of triangles over the region only (holes open), each
+            counter-clockwise seen from the tool side, so its normal points away
+            from the material.
+
+        Verifiers that do not model the machined surface keep this default, which says so.
+        """
+        from csfc_core.contracts.errors import NotAvailableError
+
+        raise NotAvailableError(f"the {self.name} verifier does not model the machined surface", field="output.stl")
+
 
 # ------------------------------------------------------------------ examples
 @dataclass(frozen=True)

@@ -324,6 +324,10 @@ CORE_SECTIONS: dict[str, Section] = {
                 [
                     Option("name", STRING, "Base name of the written programs (default: the job file's stem)."),
                     Option("plots", BOOLEAN, "Write PNG plots of the grid and the path.", True),
+                    Option("stl", BOOLEAN, "Also write `machined.stl`: the surface as virtual machining left it "
+                           "(binary STL in mm, triangles over the region only, normals away from the material), "
+                           "for a mesh viewer. Written by runs that verify; two 50-byte triangles per surface sample.",
+                           False),
                 ]
             ),
         ),

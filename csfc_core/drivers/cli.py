@@ -270,7 +270,7 @@ def verify(
     job: str = typer.Argument(..., help="Job file (TOML) the path was made for, or a built-in example name."),
     program: Path = typer.Argument(..., help="CL path (APT CLDATA, e.g. toolpath.cl) or a machine program "
                                    "(LinuxCNC .ngc, Fanuc .nc) to verify."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Write verify.json and scallop.png into this folder."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Write verify.json and scallop.png (and machined.stl, with [output] stl = true) into this folder."),
 ) -> None:
     """Machine a CL path, or a program's joint motion on the job's machine, virtually: scallops,
     gouges, uncut area (and for a program the deviation of its joint moves from the CL moves)."""
@@ -293,19 +293,19 @@ def verify(
         with progress_bar() as progress:
             if post is None:
                 toolpath = registry.load("post", "apt-cl")().read(data, source=str(program))
-                report, png = verify_toolpath(setup, toolpath, registry, progress)
+                report, files = verify_toolpath(setup, toolpath, registry, progress)
                 verdict = judge(report, scallop=loaded.scallop, gouge_limit=loaded.chord_tolerance)
             else:
-                report, png = _verify_program(setup, registry, post, data, str(program), progress)
+                report, files = _verify_program(setup, registry, post, data, str(program), progress)
                 verdict = judge_program(report, scallop=loaded.scallop, gouge_limit=loaded.chord_tolerance)
     _print_verification(program, report, loaded.scallop)
     stdout.print(f"verdict: {summary(verdict)}", markup=False)
     if out is not None:
-        files = OutputSet()
-        files.add_json("verify.json", {**_without_timing(report), "verdict": verdict})
-        if png is not None:
-            files.add("scallop.png", png)
-        files.commit(out)
+        outputs = OutputSet()
+        outputs.add_json("verify.json", {**_without_timing(report), "verdict": verdict})
+        for name, data in files.items():
+            outputs.add(name, data)
+        outputs.commit(out)
     _enforce(verdict)
 
 
@@ -323,7 +323,7 @@ def _program_reader(program: Path, registry):
 
 
 def _verify_program(setup, registry, post, data: bytes, source: str, progress):
-    """Joint-space verification of a machine program on the job's machine, and the scallop map."""
+    """Joint-space verification of a machine program on the job's machine, and the verifier's files."""
     from csfc_core.drivers.steps import build_kinematics, verify_program_motion
 
     kin = build_kinematics(setup, registry)

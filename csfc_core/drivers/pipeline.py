@@ -71,7 +71,7 @@ STAGES: tuple[Stage, ...] = (
           report=("programs",), writes=("toolpath.cl", "{job}{ext}")),
     Stage("verify", "verifier", "verify.verifier", steps.verify_stage,
           "Machine the CL path virtually: scallop heights, gouges and uncut area, by distance from the "
-          "boundary; the verdict (pass or fail, and why).",
+          "boundary; the verdict (pass or fail, and why); with `[output] stl`, the machined surface as `machined.stl`.",
           report=("verification", "verdict"), writes=("scallop.png",), wanted=steps.verify_wanted),
 )
 

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from csfc_core import __version__
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.geometry import Surface
 from csfc_core.contracts.interfaces import (
@@ -23,6 +24,7 @@ from csfc_core.contracts.interfaces import (
     PathRequest,
     PostRequest,
     Progress,
+    Verifier,
     VerifyRequest,
     no_progress,
 )
@@ -31,7 +33,7 @@ from csfc_core.contracts.model import Grid, MoveKind, Toolpath
 from csfc_core.contracts.region import Region
 from csfc_core.contracts.registry import Registry
 from csfc_core.drivers.run_state import RunState, Setup
-from csfc_core.output.files import npz_bytes
+from csfc_core.output.files import npz_bytes, stl_bytes
 
 
 # ------------------------------------------------------------------ builders
@@ -143,11 +145,15 @@ def _verify_options(job: Job) -> dict[str, Any]:
 
 def verify_toolpath(
     setup: Setup, toolpath: Toolpath, registry: Registry, progress: Progress = no_progress
-) -> tuple[dict[str, Any], bytes | None]:
+) -> tuple[dict[str, Any], dict[str, bytes]]:
     """Virtual machining of a CL path with the job's verifier (``[verify] verifier``):
-    the report and, when the verifier draws one, the scallop map PNG."""
+    the report and its files: ``scallop.png`` when the verifier draws one, ``machined.stl``
+    when the job asks for it (``[output] stl``)."""
     job = setup.job
     verifier = registry.load("verifier", job.plugin_name("verify"))()
+    want_stl = bool(job["output"]["stl"])
+    if want_stl and type(verifier).machined_mesh is Verifier.machined_mesh:
+        machined_stl(verifier, job)  # refused before the work, with the verifier's reason
     request = VerifyRequest(
         surface=setup.surface,
         region=setup.region,
@@ -161,9 +167,24 @@ def verify_toolpath(
         report = verifier.verify(request)
     except InputError as exc:
         raise exc.located(source=job.source) from None
+    files: dict[str, bytes] = {}
     picture = getattr(verifier, "scallop_png", None)
-    png = picture() if callable(picture) else None
-    return {"verifier": job.plugin_name("verify"), "status": "done", **report}, png
+    if callable(picture):
+        files["scallop.png"] = picture()
+    report = {"verifier": job.plugin_name("verify"), "status": "done", **report}
+    if want_stl:
+        files["machined.stl"] = machined_stl(verifier, job)
+        report["machined_stl"] = {"file": "machined.stl", "triangles": int.from_bytes(files["machined.stl"][80:84], "little")}
+    return report, files
+
+
+def machined_stl(verifier: Verifier, job: Job) -> bytes:
+    """``machined.stl``: the verifier's machined surface as a binary STL (mm)."""
+    try:
+        vertices, triangles = verifier.machined_mesh()
+    except InputError as exc:
+        raise exc.located(source=job.source) from None
+    return stl_bytes(vertices, triangles, f"csfc {__version__} machined surface of {job.name} (mm)")
 
 
 # -------------------------------------------------------------------- stages
@@ -402,9 +423,9 @@ def verify_stage(state: RunState) -> None:
     then the first machine program's motion as its controller makes it (``[verify] joint_space``)."""
     from csfc_core.stages.verdict import judge
 
-    report, png = verify_toolpath(state.setup, state.path, state.registry, state.progress)
-    if png is not None:
-        state.outputs.add("scallop.png", png)
+    report, files = verify_toolpath(state.setup, state.path, state.registry, state.progress)
+    for name, data in files.items():
+        state.outputs.add(name, data)
     state.report["verification"] = report
     joint = None
     if state.job["verify"]["joint_space"] and state.kinematics is not None:
@@ -431,17 +452,18 @@ def verify_first_program(state: RunState) -> dict[str, Any]:
 
 
 def verify_program_motion(setup: Setup, motion, kin: Kinematics, registry: Registry,
-                          progress: Progress = no_progress) -> tuple[dict[str, Any], bytes | None]:
+                          progress: Progress = no_progress) -> tuple[dict[str, Any], dict[str, bytes]]:
     """Deviation and virtual machining of a program's moves on the job's machine
-    (:mod:`csfc_core.stages.joint_space`): the report and the verifier's scallop map (or None)."""
+    (:mod:`csfc_core.stages.joint_space`): the report and the verifier's files of the motion
+    (:func:`verify_toolpath`)."""
     from csfc_core.stages.joint_space import verify_motion
 
     joints = motion.joints(tuple(getattr(kin, "letters", ("A", "C"))))
-    pictures: list[bytes | None] = []
+    pictures: list[dict[str, bytes]] = []
 
     def machine(toolpath: Toolpath) -> dict[str, Any]:
-        report, png = verify_toolpath(setup, toolpath, registry, progress)
-        pictures.append(png)
+        report, files = verify_toolpath(setup, toolpath, registry, progress)
+        pictures.append(files)
         return report
 
     report = verify_motion(machine, kin, joints, motion.rapid, motion.lines, tolerance=setup.job.kinematic_tolerance,

@@ -68,6 +68,37 @@ def npz_bytes(**arrays: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
+#: One binary STL triangle: normal, three vertices (little-endian float32), attribute word.
+_STL_TRIANGLE = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
+
+
+def stl_bytes(vertices: np.ndarray, triangles: np.ndarray, header: str = "") -> bytes:
+    """A binary STL of the triangles ``vertices[triangles]`` (units as given: csfc writes mm).
+
+    Each facet's normal is the unit ``(b - a) x (c - a)`` of its vertices ``a, b,
+    c`` (zero for a degenerate triangle), so counter-clockwise triangles seen
+    from outside get outward normals. ``header`` fills the 80-byte header
+    (ASCII, padded with spaces; it must not start with ``solid``, which marks
+    an ASCII STL). The same input gives the same bytes.
+
+    Examples
+    --------
+    >>> data = stl_bytes(np.eye(3), np.array([[0, 1, 2]]), "demo")
+    >>> len(data), int.from_bytes(data[80:84], "little")
+    (134, 1)
+    """
+    if header.lower().startswith("solid"):
+        raise ValueError("a binary STL header must not start with 'solid'")
+    corners = np.asarray(vertices, float)[np.asarray(triangles, np.int64).reshape(-1, 3)]
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+    records = np.zeros(len(corners), _STL_TRIANGLE)
+    records["normal"], records["vertices"] = normal, corners
+    head = header.encode("ascii", "replace")[:80].ljust(80, b" ")
+    return head + np.uint32(len(records)).astype("<u4").tobytes() + records.tobytes()
+
+
 def check_writable(folder: Path) -> None:
     """Refuse, before any work, an output folder that cannot be made or written.
 

@@ -14,7 +14,9 @@ Steps (see :mod:`.nbuffer` for the method and its accuracy):
    a pattern search in (u, v) (:mod:`.peaks`);
 6. the report (:meth:`NBufferVerifier.verify`, JSON-serialisable, no NaN or
    infinity) and, after it, the colour map (:meth:`NBufferVerifier.scallop_png`,
-   i.e. :meth:`Verification.png` of :attr:`NBufferVerifier.last`).
+   i.e. :meth:`Verification.png` of :attr:`NBufferVerifier.last`) and, for
+   ``[output] stl``, the machined surface (:meth:`NBufferVerifier.machined_mesh`,
+   :mod:`.machined`).
 
 Sub-poses are ``pose_step`` apart, by default one sample spacing: the
 refinement on the continuous motion makes the result independent of the step
@@ -49,6 +51,7 @@ from csfc_core.contracts.model import MoveKind
 from csfc_core.contracts.schema import BOOLEAN, INTEGER, NUMBER, Option, Schema
 
 from .nbuffer import MaterialModel, Remaining, Window
+from .machined import machined_mesh
 from .peaks import climb, local_extremes
 from .sampling import SampleGrid, sample_grid
 from .scallop_map import scallop_png
@@ -92,6 +95,10 @@ class Verification:
     extra: dict[str, Any] = field(default_factory=dict)
     #: The part surface, to draw the map on its x, y (mm).
     surface: Any = None
+    #: The region machined (the mesh keeps to it).
+    region: Any = None
+    #: Height (mm) an uncut sample is drawn at in the mesh (the least material it may carry).
+    uncut_height: float = 0.0
 
     def grid(self) -> FloatArray:
         """s* on the (nu, nv) sample grid, NaN outside the region."""
@@ -108,6 +115,10 @@ class Verification:
         peak = (at[0], at[1], r["max_scallop_mm"]) if at is not None and np.isfinite(r["max_scallop_mm"]) else None
         return scallop_png(self.samples.u, self.samples.v, self.grid(), self.tolerance, gouge_tolerance=self.gouge_tolerance,
                            title=text, surface=self.surface, peak=peak)
+
+    def mesh(self) -> tuple[FloatArray, NDArray[np.int64]]:
+        """The machined surface: vertices (mm) and triangles (:mod:`.machined`)."""
+        return machined_mesh(self.samples, self.remaining, self.uncut_height, self.region)
 
 
 def _weighted_quantile(values: FloatArray, weights: FloatArray, q: float) -> float:
@@ -446,6 +457,12 @@ class NBufferVerifier(Verifier):
             raise RuntimeError("verify() has not been run")
         return self.last.png()
 
+    def machined_mesh(self) -> tuple[FloatArray, NDArray[np.int64]]:
+        """The surface as the last :meth:`verify` machined it (:meth:`Verification.mesh`)."""
+        if self.last is None:
+            raise RuntimeError("verify() has not been run")
+        return self.last.mesh()
+
     def run(self, request: VerifyRequest) -> Verification:
         """Measure s* on the sample grid, locate and sharpen its extremes, report."""
         clock = time.perf_counter()
@@ -455,4 +472,4 @@ class NBufferVerifier(Verifier):
         request.progress(job.total, job.total, "virtual machining done")
         report = _report(self.name, job, measured, found, clock)
         return Verification(report, job.samples, measured.remaining.s, job.h, job.opts["gouge_tolerance"],
-                            surface=request.surface)
+                            surface=request.surface, region=request.region, uncut_height=job.cap)
