@@ -168,20 +168,31 @@ def evaluation(sizes) -> list[dict]:
     return rows
 
 
+#: The sections of the output, in the order they run.
+SECTIONS = ("evaluation", "minimise_257", "methods", "examples")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", help="also write the JSON here")
     parser.add_argument("--quick", action="store_true", help="Example 1 only, fewer variants and sizes")
+    parser.add_argument("--sections", default=",".join(SECTIONS),
+                        help=f"comma-separated sections to run (default: all of {', '.join(SECTIONS)})")
     args = parser.parse_args(argv)
+    wanted = args.sections.split(",")
+    unknown = sorted(set(wanted) - set(SECTIONS))
+    if unknown:
+        parser.error(f"unknown sections {', '.join(unknown)} (sections: {', '.join(SECTIONS)})")
     registry = Registry.from_entry_points()
     names = ["unimodal"] if args.quick else ["unimodal", "pocket", "blade"]
-    result = {
-        "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "numpy": np.__version__},
-        "evaluation": evaluation([33, 65, 129, 257, 513]),
-        "minimise_257": minimise_257(args.quick),
-        "methods": methods([17, 33] if args.quick else [17, 33, 65]),
-        "examples": examples(registry, names, GENERATORS[:3] if args.quick else GENERATORS),
+    runs = {
+        "evaluation": lambda: evaluation([33, 65, 129, 257, 513]),
+        "minimise_257": lambda: minimise_257(args.quick),
+        "methods": lambda: methods([17, 33] if args.quick else [17, 33, 65]),
+        "examples": lambda: examples(registry, names, GENERATORS[:3] if args.quick else GENERATORS),
     }
+    result = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "numpy": np.__version__},
+              **{name: runs[name]() for name in SECTIONS if name in wanted}}
     text = json.dumps(result, indent=2)
     print(text)
     if args.out:

@@ -8,6 +8,12 @@ they were measured on) and writes ``docs/table1.md`` from it. ``--from DIR``
 takes an existing ``csfc compare unimodal --out DIR`` instead of running one;
 ``--render`` only rewrites the page from the committed artefact.
 
+The other pages mark the measured figures they quote (:mod:`.figures`); the
+same command rewrites them, from ``docs/measured/table1.json``, from
+``docs/measured/grids.json`` (``benchmarks/grids.py``, also run by it;
+``--only table1`` or ``--only grids`` measures one of the two) and from cheap
+figures computed afresh.
+
 Two tests keep the page honest (``tests/test_measured_docs.py``): the page
 is what :func:`render` makes of the artefact, and a fresh run of one cell of
 the same job (the one that ran fastest) gives the artefact's figures: the
@@ -254,18 +260,41 @@ def render(a: dict[str, Any]) -> str:
     return "\n".join(text) + "\n"
 
 
+# ------------------------------------------------------------ grid benchmark
+#: The sections of ``benchmarks/grids.py`` the docs quote.
+GRID_SECTIONS = "methods,examples"
+
+
+def measure_grids(repository: Path) -> dict[str, Any]:
+    """Run ``benchmarks/grids.py`` (minutes) and return its output, each row labelled for the
+    docs' figures (:mod:`.figures`) and the machine it was measured on."""
+    import subprocess
+
+    on = machine()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "grids.json"
+        subprocess.run([sys.executable, "benchmarks/grids.py", "--sections", GRID_SECTIONS, "--out", str(out)],
+                       cwd=repository, check=True, stdout=subprocess.DEVNULL)
+        return grids_artefact(json.loads(out.read_text(encoding="utf-8")), on)
+
+
+def grids_artefact(result: dict[str, Any], measured_on: dict[str, Any]) -> dict[str, Any]:
+    """The artefact of a ``benchmarks/grids.py`` output: rows labelled for the figures
+    (``variant``: the generator and its options; ``size``: nodes per side) and the machine."""
+    for row in result.get("examples", []):
+        row["variant"] = " ".join([row["generator"], *(f"{k}={v}" for k, v in sorted(row["options"].items()))])
+    for row in result.get("methods", []):
+        row["size"] = row["nodes"][0]
+    return {"command": f"python benchmarks/grids.py --sections {GRID_SECTIONS}", "csfc": __version__,
+            **result, "measured_on": measured_on}
+
+
 # ------------------------------------------------------------------ command
 ARTEFACT = Path("measured") / "table1.json"
 PAGE = Path("table1.md")
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m csfc_core.drivers.measured", description=__doc__.splitlines()[0])
-    parser.add_argument("docs", type=Path, nargs="?", default=Path("docs"), help="the docs folder")
-    parser.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
-    parser.add_argument("--from", dest="source", type=Path, help="an existing `csfc compare unimodal --out DIR`")
-    parser.add_argument("--render", action="store_true", help="only rewrite the page from the committed artefact")
-    args = parser.parse_args(argv)
+def _table1(args: argparse.Namespace) -> None:
     path = args.docs / ARTEFACT
     if args.render:
         artefact = json.loads(path.read_text(encoding="utf-8"))
@@ -273,10 +302,34 @@ def main(argv: list[str] | None = None) -> int:
         artefact = artefact_from(args.source, args.jobs, {**machine(), "load_average": None})
     else:
         artefact = measure(args.jobs)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(artefact, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    _write_json(path, artefact)
     (args.docs / PAGE).write_text(render(artefact), encoding="utf-8")
     print(f"wrote {path} and {args.docs / PAGE}")
+
+
+def _write_json(path: Path, artefact: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(artefact, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+
+
+def main(argv: list[str] | None = None) -> int:
+    from csfc_core.drivers import figures
+
+    parser = argparse.ArgumentParser(prog="python -m csfc_core.drivers.measured", description=__doc__.splitlines()[0])
+    parser.add_argument("docs", type=Path, nargs="?", default=Path("docs"), help="the docs folder")
+    parser.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    parser.add_argument("--from", dest="source", type=Path, help="an existing `csfc compare unimodal --out DIR`")
+    parser.add_argument("--render", action="store_true", help="only rewrite the pages from the committed artefacts")
+    parser.add_argument("--only", choices=("table1", "grids"), help="measure only this artefact (default: both)")
+    args = parser.parse_args(argv)
+    if args.only != "grids":
+        _table1(args)
+    if args.only != "table1" and not args.render:
+        path = args.docs / figures.ARTEFACTS["grids"]
+        _write_json(path, measure_grids(args.docs.resolve().parent))
+        print(f"wrote {path}")
+    for page in figures.render_pages(args.docs):
+        print(f"rewrote the figures of {page}")
     return 0
 
 

@@ -23,8 +23,9 @@ which seed straight two-row strips), each improved by rounds of "penalise
 each merge by the turns it creates minus those it removes, given the
 current tree, and recompute the MST"; the best tree seen is kept
 (:func:`.cover_merge.cover_and_merge`). On the paper's Example 1 this cuts
-the turns of the iso-parametric 60 x 60 CSFC from 640 to 118 at the same
-length, because its flat parts have many equally short trees. Rotary-axis
+the turns of the iso-parametric 60 x 60 CSFC to about a fifth at the same
+length (measured: docs/algorithms.md#turn-cost), because its flat parts have
+many equally short trees. Rotary-axis
 travel is not in this cost yet (the path is planned before orientation).
 """
 
