@@ -26,11 +26,11 @@ Boundary nodes
 that every boundary pair has about the same ``W / T`` and keeps them fixed;
 ``"slide"`` lets them slide along their side during the minimisation (the
 option docs/algorithms.md#boundary-nodes describes); ``"uniform"`` fixes them uniform in
-arc length. Sliding is slightly better on Example 1 (1260 instead of 1271
-nodes) but at an acute corner the harmonic map's conformal singularity
-(spacing ~ r^(90°/angle)) makes the corner cells grow, which no refinement
-cures quickly: on the ``blade`` example sliding needs 4446 nodes against
-2365 (``benchmarks/grids.py``).
+arc length. Sliding is slightly better on Example 1, but at an acute corner
+the harmonic map's conformal singularity (spacing ~ r^(90°/angle)) makes the
+corner cells grow, which no refinement cures quickly: on the ``blade``
+example sliding needs nearly twice the nodes (``benchmarks/grids.py``; the
+counts are in docs/algorithms.md#boundary-nodes).
 """
 
 from __future__ import annotations

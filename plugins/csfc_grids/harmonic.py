@@ -20,35 +20,37 @@ Algorithm (§2.6), as implemented:
 The report lists the worst remaining violations when the budget ends.
 
 Where the defaults depart from the literal paper, and why (measured with
-``benchmarks/grids.py`` on the built-in examples):
+``benchmarks/grids.py`` on the built-in examples; the node counts are in
+docs/algorithms.md#grids, written from ``docs/measured/grids.json``):
 
 * ``control = "aligned"``. With ``p = (f_u, f_v)`` literally (``"paper"``)
   both derivatives grow wherever both grid families are violated (all along
   Example 1's diagonal ridge); ``p`` then points along (1, 1), nearly along
   the ridge, and compressing the grid there *widens* the spacing across it,
   so the violation grows, ``f`` grows and the grid starves elsewhere: with
-  Eq. (1) alone the literal variant ends its budget at 3420 nodes with
-  W/T = 3.3. The harmonic functional is conformally invariant, so only the
+  Eq. (1) alone the literal variant ends its budget infeasible, on more than
+  twice the nodes of the default. The harmonic functional is conformally invariant, so only the
   direction of ``p`` can move nodes; the aligned control keeps the paper's
   ``f_u``, ``f_v`` updates but points ``p`` along the direction where the
   strip is narrowest (from the strip model,
   :func:`~._common.narrow_direction`), with magnitude ``max(f_u, f_v)``
   times the strip anisotropy ``1 - T_narrow / T_wide`` (0 where the
   constraint is isotropic and no anisotropy can help). With the volume term
-  below both controls converge: 1271 (aligned) and 1330 (paper) nodes on
-  Example 1, 395 and 578 on ``pocket``.
+  below both controls converge, the aligned one on fewer nodes (Example 1,
+  ``pocket``).
 * ``volume_scale = 1``: the Brackbill–Saltzman volume term of the
   ``winslow`` generator is added. Being conformally invariant, Eq. (1)
   alone cannot make cells smaller in every direction, and the harmonic map
-  has large cells at acute corners; the volume term fixes both (Example 1:
-  1271 instead of 1722 nodes, ``blade`` 2365 instead of 3850; set 0 for the
-  paper's functional alone).
+  has large cells at acute corners; the volume term fixes both (Example 1
+  and ``blade`` need over a third fewer nodes with it; set 0 for the paper's
+  functional alone).
 * ``boundary = "equidistribute"``: boundary nodes are placed along each side
   by the strip width and held fixed (see :mod:`._common`).
 
 * ``patience = k > 0``: a refinement stage ends after ``k`` adaptation steps
   without progress (no new fewest violating pairs, no new smallest total
-  excess) instead of always running all ``adapt_iterations``. With 3,
+  excess) instead of always running all ``adapt_iterations``. Measured
+  before the swept strip (the figures are that run's): with 3,
   Example 1 takes 199 instead of 570 adaptation steps (grid stage 14 s ->
   5 s on 2 shared cores) and ends with 1218 instead of 1271 nodes, feasible;
   but the grid is less settled, and the Example 1 zigzag on it fails its
@@ -56,10 +58,10 @@ Where the defaults depart from the literal paper, and why (measured with
   error of 0.54 mm near v = 1) where the full budget's grid passes. The
   default is therefore 0, the full budget per stage.
 
-Measured node counts (``benchmarks/grids.py``): Example 1 iso-parametric
-2376, winslow 1333, harmonic 1271 (1218 with ``patience = 3``). On the irregular ``pocket`` and
-``blade`` regions the masked bounding-box iso-parametric grid needs fewer
-nodes (284 and 1506) than any boundary-conforming grid (395 and 2365).
+On Example 1 the harmonic grid needs the fewest nodes of the three
+generators; on the irregular ``pocket`` and ``blade`` regions the masked
+bounding-box iso-parametric grid needs fewer than any boundary-conforming
+grid (``benchmarks/grids.py``; docs/algorithms.md#grids has the counts).
 """
 
 from __future__ import annotations
