@@ -80,8 +80,9 @@ RUN_FILES = ("report.json", "timing.json", "report.html")
 
 #: Report keys that measure the machine, not the job: kept out of report.json
 #: (which must be byte-identical for the same job) and written to timing.json,
-#: beside each stage's wall time ``{stage}_s`` and the process's peak resident
-#: set size after it, ``{stage}_peak_rss_mb`` (``peak_rss_mb``: after the last).
+#: beside each stage's wall time ``{stage}_s``, its CPU time ``{stage}_cpu_s`` (all
+#: threads) and the process's peak resident set size after it,
+#: ``{stage}_peak_rss_mb`` (``peak_rss_mb``: after the last).
 TIMING_KEYS = ("time_s", "elapsed_s", "pairs_per_second")
 
 
@@ -170,12 +171,14 @@ def _run_stage(state: RunState, row: Stage, index: int) -> None:
 
     outer(0.0, 1.0, label)
     state.progress = inner
-    clock = time.perf_counter()
+    clock, cpu = time.perf_counter(), time.process_time()
     try:
         row.run(state)
     finally:
         state.progress = outer
     state.timing[f"{row.name}_s"] = time.perf_counter() - clock
+    # CPU time of the process (every thread): on a machine shared with other work it moves less than the wall time.
+    state.timing[f"{row.name}_cpu_s"] = time.process_time() - cpu
     peak = peak_rss_mb()
     if peak is not None:
         state.timing[f"{row.name}_peak_rss_mb"] = peak
