@@ -134,6 +134,7 @@ def run_job(
     """
     last = stage_names().index(stage(until).name) if until is not None else len(STAGES) - 1
     state = RunState(job, registry, progress, job["output"]["plots"] if plots is None else plots, verify)
+    state.redraws_path = last >= stage_names().index("kinematics")
     if notify is not None:
         state.notify = notify
     first = 0

@@ -58,6 +58,8 @@ class RunState:
     orientation: OrientationPolicy | None = None
     kinematics: Kinematics | None = None
     joints: "NDArray | None" = None
+    #: The kinematics stage will run, and redraw toolpath.png: the path stage need not draw it.
+    redraws_path: bool = False
     report: dict[str, Any] = field(default_factory=dict)
     timing: dict[str, float] = field(default_factory=dict)
     outputs: OutputSet = field(default_factory=OutputSet)

@@ -142,10 +142,10 @@ def _verify_options(job: Job) -> dict[str, Any]:
 
 
 def verify_toolpath(
-    setup: Setup, toolpath: Toolpath, registry: Registry, progress: Progress = no_progress
+    setup: Setup, toolpath: Toolpath, registry: Registry, progress: Progress = no_progress, *, picture: bool = True
 ) -> tuple[dict[str, Any], bytes | None]:
     """Virtual machining of a CL path with the job's verifier (``[verify] verifier``):
-    the report and, when the verifier draws one, the scallop map PNG."""
+    the report and, when the verifier draws one and ``picture`` asks for it, the scallop map PNG."""
     job = setup.job
     verifier = registry.load("verifier", job.plugin_name("verify"))()
     request = VerifyRequest(
@@ -161,8 +161,8 @@ def verify_toolpath(
         report = verifier.verify(request)
     except InputError as exc:
         raise exc.located(source=job.source) from None
-    picture = getattr(verifier, "scallop_png", None)
-    png = picture() if callable(picture) else None
+    draw = getattr(verifier, "scallop_png", None) if picture else None
+    png = draw() if callable(draw) else None
     return {"verifier": job.plugin_name("verify"), "status": "done", **report}, png
 
 
@@ -226,7 +226,8 @@ def path_stage(state: RunState) -> None:
         **path.metrics(),
         **{k: v for k, v in path.info.items() if isinstance(v, (int, float, str, bool))},
     }
-    draw_path(state)
+    if not state.redraws_path:  # the kinematics stage replaces this picture: drawing it would be wasted
+        draw_path(state)
 
 
 def draw_path(state: RunState) -> None:
@@ -426,21 +427,24 @@ def verify_first_program(state: RunState) -> dict[str, Any]:
             motion = post.read_motion(data, entry["file"])
         except NotAvailableError:
             continue
-        return verify_program_motion(state.setup, motion, state.kinematics, state.registry, state.progress)[0]
+        # The run writes the CL path's scallop map only: the motion's is not drawn.
+        return verify_program_motion(state.setup, motion, state.kinematics, state.registry, state.progress,
+                                     picture=False)[0]
     return {"status": "skipped", "reason": "no machine program that csfc can read back as joint moves"}
 
 
 def verify_program_motion(setup: Setup, motion, kin: Kinematics, registry: Registry,
-                          progress: Progress = no_progress) -> tuple[dict[str, Any], bytes | None]:
+                          progress: Progress = no_progress, *, picture: bool = True) -> tuple[dict[str, Any], bytes | None]:
     """Deviation and virtual machining of a program's moves on the job's machine
-    (:mod:`csfc_core.stages.joint_space`): the report and the verifier's scallop map (or None)."""
+    (:mod:`csfc_core.stages.joint_space`): the report and the verifier's scallop map (None when
+    ``picture`` is false or the verifier draws none)."""
     from csfc_core.stages.joint_space import verify_motion
 
     joints = motion.joints(tuple(getattr(kin, "letters", ("A", "C"))))
     pictures: list[bytes | None] = []
 
     def machine(toolpath: Toolpath) -> dict[str, Any]:
-        report, png = verify_toolpath(setup, toolpath, registry, progress)
+        report, png = verify_toolpath(setup, toolpath, registry, progress, picture=picture)
         pictures.append(png)
         return report
 

@@ -150,37 +150,49 @@ class _Pass:
         tips, axes, _, _ = self.strip.pose(U, V, fu * g.d.Su + fv * g.d.Sv)
         return tips, axes
 
-    def height(self, y: FloatArray) -> FloatArray:
+    def height(self, y: FloatArray, above: float = -np.inf) -> FloatArray:
         """``s*`` (mm) that the pass leaves at lateral offsets ``y`` (B, J) of the section: the
-        best of the sampled poses, then a golden-section search between its neighbours."""
+        best of the sampled poses, then a golden-section search between its neighbours.
+
+        The search only lowers the sampled best, so where that is already at most ``above`` it
+        is skipped (the value returned there is the sampled best, still <= ``above``): a
+        comparison with ``above`` comes out as with the full search, at a fraction of the cost
+        (most section points inside the strip are finished by a sampled pose)."""
         U = self.u[:, None] + y * self.y_uv[:, 0, None]
         V = self.v[:, None] + y * self.y_uv[:, 1, None]
         P, N = self.surface.point(U, V), self.surface.normal(U, V)
         s = self._entry(P[:, :, None, :], N[:, :, None, :], self.tips[:, None], self.axes[:, None])  # (B, J, K)
         k = np.argmin(s, axis=-1)
         best = np.take_along_axis(s, k[..., None], -1)[..., 0]
+        todo = ~(best <= above)  # NaN (undefined pose) is searched, as before
+        if not todo.any():
+            return best
+        rows = np.broadcast_to(np.arange(len(self.u))[:, None], best.shape)[todo]
+        P, N, k = P[todo], N[todo], k[todo]
         lo = self.t[np.clip(k - 1, 0, len(self.t) - 1)]
         hi = self.t[np.clip(k + 1, 0, len(self.t) - 1)]
         x1, x2 = hi - _GOLD * (hi - lo), lo + _GOLD * (hi - lo)
-        f1, f2 = self._at(P, N, x1), self._at(P, N, x2)
+        f1, f2 = self._at(P, N, rows, x1), self._at(P, N, rows, x2)
+        found = best[todo]
         for _ in range(GOLDEN):
             left = f1 <= f2  # the minimum lies in [lo, x2]
             hi, lo = np.where(left, x2, hi), np.where(left, lo, x1)
             x_new = np.where(left, hi - _GOLD * (hi - lo), lo + _GOLD * (hi - lo))
-            f_new = self._at(P, N, x_new)
+            f_new = self._at(P, N, rows, x_new)
             x1, x2, f1, f2 = (np.where(left, x_new, x2), np.where(left, x1, x_new),
                               np.where(left, f_new, f2), np.where(left, f1, f_new))
-            best = np.minimum(best, f_new)
-        return np.minimum(best, np.minimum(f1, f2))
+            found = np.minimum(found, f_new)
+        best = best.copy()
+        best[todo] = np.minimum(found, np.minimum(f1, f2))
+        return best
 
-    def _at(self, P: FloatArray, N: FloatArray, t: FloatArray) -> FloatArray:
-        """``s*`` at section points (B, J) for the poses ``t`` (B, J) between the sampled ones,
-        interpolated as a controller moves between two program points (tip linear, axis
-        normalised)."""
+    def _at(self, P: FloatArray, N: FloatArray, rows: NDArray[np.intp], t: FloatArray) -> FloatArray:
+        """``s*`` at section points (M, 3) of the passes ``rows`` (M,) for the poses ``t`` (M,)
+        between the sampled ones, interpolated as a controller moves between two program points
+        (tip linear, axis normalised)."""
         x = (t - self.t[0]) / (self.t[1] - self.t[0])
         k = np.clip(np.floor(x).astype(int), 0, len(self.t) - 2)
         w = (x - k)[..., None]
-        rows = np.arange(len(self.u))[:, None]
         tips = (1.0 - w) * self.tips[rows, k] + w * self.tips[rows, k + 1]
         axes = _unit((1.0 - w) * self.axes[rows, k] + w * self.axes[rows, k + 1])
         return self._entry(P, N, tips, axes)
@@ -206,14 +218,14 @@ def _chunk(strip, solid: ToolSolid, u, v, theta) -> tuple[FloatArray, FloatArray
     for side in (1.0, -1.0):
         step = REACH * p.R / SCAN
         y = side * step * np.arange(1, SCAN + 1)[None, :] * np.ones((len(u), 1))
-        over = p.height(y) > h
+        over = p.height(y, above=h) > h
         first = np.where(over.any(axis=1), np.argmax(over, axis=1), SCAN)
         lo = step * first.astype(float)  # |y| still within h
         hi = lo + step
         open_ = first < SCAN
         for _ in range(BISECT):
             mid = 0.5 * (lo + hi)
-            ok = p.height(side * mid[:, None])[:, 0] <= h
+            ok = p.height(side * mid[:, None], above=h)[:, 0] <= h
             lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
         w = np.where(open_, 0.5 * (lo + hi), REACH * p.R)
         out.append(np.where(np.isfinite(p.tips).all(axis=(1, 2)), w, np.nan))

@@ -601,8 +601,9 @@ def narrow_direction(domain: Domain, P: FloatArray) -> tuple[FloatArray, FloatAr
     first = np.stack([x / ku, y / kv], -1) * h
     second = np.stack([-y / ku, x / kv], -1) * h
     strip = domain.request.strip
-    T1 = np.asarray(strip.spacing_limit(uv - first, uv + first), float)
-    T2 = np.asarray(strip.spacing_limit(uv - second, uv + second), float)
+    # Both chords in one strip call (a call has a fixed cost of its own beside its cost per point).
+    both = np.asarray(strip.spacing_limit(np.stack([uv - first, uv - second]), np.stack([uv + first, uv + second])), float)
+    T1, T2 = both[0], both[1]
     # Where the strip is undefined (no gouge-free orientation) nothing can be
     # adapted: treat it as isotropic with the widest width seen.
     finite = np.r_[T1[np.isfinite(T1)], T2[np.isfinite(T2)]]

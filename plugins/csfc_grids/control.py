@@ -100,9 +100,33 @@ def grid_pairs(uv: FloatArray, active_cells: NDArray[np.bool_], strip, families:
         act_xi = np.zeros_like(act_xi)
     if families == "xi":
         act_eta = np.zeros_like(act_eta)
-    xi = evaluate_pairs(uv[:-1, :], uv[1:, :], act_xi, strip)
-    eta = evaluate_pairs(uv[:, :-1], uv[:, 1:], act_eta, strip)
+    xi, eta = _evaluate_families([(uv[:-1, :], uv[1:, :], act_xi), (uv[:, :-1], uv[:, 1:], act_eta)], strip)
     return xi, eta
+
+
+def _evaluate_families(families, strip) -> list[PairField]:
+    """:func:`evaluate_pairs` of several pair families with one strip call for all of them: an
+    adaptation step evaluates both families of every grid, and a strip call has a fixed cost
+    of its own (several ms) beside its cost per pair."""
+    picked = [(uv_a[active], uv_b[active]) for uv_a, uv_b, active in families]
+    a = np.concatenate([x for x, _ in picked]) if picked else np.empty((0, 2))
+    b = np.concatenate([y for _, y in picked]) if picked else np.empty((0, 2))
+    W_all = np.asarray(strip.chord(a, b), float) if len(a) else np.empty(0)
+    T_all = np.asarray(strip.spacing_limit(a, b), float) if len(a) else np.empty(0)
+    out, start = [], 0
+    for (uv_a, uv_b, active), (fa, fb) in zip(families, picked):
+        W = np.full(active.shape, np.nan)
+        T = np.full(active.shape, np.nan)
+        stop = start + len(fa)
+        W[active], T[active] = W_all[start:stop], T_all[start:stop]
+        no_strip = ~np.isfinite(T_all[start:stop])
+        if np.any(no_strip):
+            # As evaluate_pairs: say where, and which tool fits, family by family.
+            mid = 0.5 * (fa[no_strip] + fb[no_strip])
+            strip.check_gouge_free(mid[:, 0], mid[:, 1])
+        out.append(PairField(W, T, active, uv_a, uv_b))
+        start = stop
+    return out
 
 
 def node_excess(xi: PairField, eta: PairField, shape: tuple[int, int]) -> tuple[FloatArray, FloatArray]:

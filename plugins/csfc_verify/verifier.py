@@ -184,7 +184,7 @@ class _Job:
     n_chunks: int
     #: Distance to the region's boundary (built once: samples, hole samples, the peak).
     distance: BoundaryDistance
-    #: Depth (mm) of every sample below the nearest boundary of the region.
+    #: Depth (mm) of every sample below the nearest boundary of the region (inf beyond ``distance.reach``).
     depth: FloatArray
     #: Samples inside the holes, each with its depth inside its hole (None: not checked).
     hole_samples: SampleGrid | None
@@ -217,7 +217,9 @@ def _prepare(request: VerifyRequest) -> _Job:
     cut = sub_poses(tips, axes, kinds, CUTTING, step=step, lever=lever)
     rapid = sub_poses(tips, axes, kinds, RAPID, step=max(step, spacing), lever=lever, include_start=False)
     n_chunks = -(-len(samples.points) // opts["chunk"])
-    distance = BoundaryDistance(request.surface, request.region.boundary_curves(), step=spacing / 2)
+    # The zones compare depths with the edge margin and the cutter radius only.
+    reach = max(float(opts["edge_margin"]), float(solid.radius))
+    distance = BoundaryDistance(request.surface, request.region.boundary_curves(), step=spacing / 2, reach=reach)
     hole_samples, hole_depth = _hole_samples(request, spacing, opts, distance)
     return _Job(
         opts, h, orientation, solid, samples, cap, window, step, cut, rapid, n_chunks,

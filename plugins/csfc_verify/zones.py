@@ -12,7 +12,10 @@ verifier reports them by *zone*:
 Depths are 3-D distances from each sample to points of the boundary loops
 (the outer loop, which is the domain's edge on an untrimmed surface, and
 every hole) placed at most ``step`` mm apart on the surface; a kd-tree
-answers them in one batch.
+answers them in one batch. The zones need a depth only up to one cutter radius,
+so the search is bounded (``reach``): deeper samples get ``inf``. Unbounded, a
+sample in the middle of a large region is about equally far from most of the
+boundary and the kd-tree visits most of it.
 
 Examples
 --------
@@ -69,15 +72,21 @@ def boundary_points(surface: Surface, loops: Sequence[FloatArray], step: float) 
 
 
 class BoundaryDistance:
-    """Distances (mm) to the boundary ``loops``: the boundary is placed and indexed once."""
+    """Distances (mm) to the boundary ``loops``: the boundary is placed and indexed once.
 
-    def __init__(self, surface: Surface, loops: Sequence[FloatArray], step: float):
+    With ``reach``, distances larger than ``reach`` may come back as ``inf`` (those up to
+    ``reach`` are exact): enough for any comparison with a threshold up to ``reach``.
+    """
+
+    def __init__(self, surface: Surface, loops: Sequence[FloatArray], step: float, reach: float = np.inf):
         self.tree = cKDTree(boundary_points(surface, loops, step))
+        self.reach = float(reach)
 
     def __call__(self, points: FloatArray) -> FloatArray:
         if len(points) == 0:
             return np.empty(0)
-        depth, _ = self.tree.query(points)
+        # Twice the reach: the kd-tree's bound is strict, and the margin costs little.
+        depth, _ = self.tree.query(points, distance_upper_bound=2.0 * self.reach)
         return depth
 
 

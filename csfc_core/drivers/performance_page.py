@@ -1,0 +1,281 @@
+"""Docs from runs: ``docs/performance.md`` is written from measured benchmarks, never by hand.
+
+``python -m csfc_core.drivers.performance_page docs --before-tree DIR`` runs, back to back,
+``benchmarks/profile_stages.py`` (every stage of Example 1 under cProfile) and
+``benchmarks/pipeline.py`` (whole ``csfc run`` jobs in fresh interpreters: wall time, CPU
+time, per stage, peak memory) on the older csfc source tree in ``DIR`` (*before*) and on
+this one (*after*), keeps their JSON in ``docs/measured/performance.json`` (the *artefact*)
+and writes ``docs/performance.md`` from it. ``--render`` only rewrites the page from the
+committed artefact. ``tests/test_performance_docs.py`` checks that the page is what
+:func:`render` makes of the artefact.
+
+Every figure on the page is one of the artefact's; times are written as measured, with the
+machine and its load average when each run started.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[2]
+BENCHMARKS = ROOT / "benchmarks"
+ARTEFACT = Path("measured") / "performance.json"
+PAGE = Path("performance.md")
+#: The jobs the before/after table measures (benchmarks/pipeline.py names).
+JOBS = ("unimodal", "pocket", "blade")
+#: Stages in run order (as timing.json names them).
+STAGES = ("surface", "region", "strip", "grid", "path", "orient", "kinematics", "post", "verify")
+
+
+# ------------------------------------------------------------------ measuring
+def _script(name: str, *args: str) -> dict[str, Any]:
+    """Run ``benchmarks/<name>`` from the repository and return the JSON it prints."""
+    script = BENCHMARKS / name
+    if not script.exists():
+        raise SystemExit(f"error: {script.name}: not found (run from a source checkout of csfc)")
+    done = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, check=True, cwd=ROOT)
+    return json.loads(done.stdout)
+
+
+def measure(before_tree: Path, repeat: int, jobs: tuple[str, ...] = JOBS) -> dict[str, Any]:
+    """Profile and benchmark the tree in ``before_tree`` and this one, back to back."""
+    listed = ",".join(jobs)
+    tree = ["--tree", str(before_tree)]
+    artefact = {
+        "profile_before": _script("profile_stages.py", *tree),
+        "profile_after": _script("profile_stages.py"),
+        "runs": [],
+    }
+    for _ in range(repeat):  # alternate, so both trees see the same load as far as possible
+        artefact["runs"].append({"before": _script("pipeline.py", "--jobs", listed, *tree),
+                                 "after": _script("pipeline.py", "--jobs", listed)})
+    return artefact
+
+
+# ------------------------------------------------------------------ the page
+def _s(value: Any, digits: int = 1) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
+def _best(a: dict[str, Any], side: str, job: str) -> dict[str, Any]:
+    """The run of ``job`` on ``side`` with the least CPU time (the least disturbed by other work)."""
+    runs = [r[side]["jobs"][job] for r in a["runs"] if job in r[side]["jobs"]]
+    return min(runs, key=lambda r: r["cpu_s"])
+
+
+def _machine_line(a: dict[str, Any]) -> str:
+    on = a["runs"][0]["after"]["machine"]
+    loads = [r[side]["jobs"][j]["load_average"] for r in a["runs"] for side in ("before", "after") for j in r[side]["jobs"]
+             if r[side]["jobs"][j].get("load_average") is not None]
+    spread = f"; load average {min(loads):.1f} to {max(loads):.1f} when the runs started" if loads else ""
+    return (f"Measured on {on['date']} on {on['processor']}, {on['cores']} cores, shared with other work{spread}; "
+            f"Python {on['python']}, {on['system']}. *Before* is commit `{a['runs'][0]['before']['tree']}`, *after* "
+            f"this tree; {len(a['runs'])} alternating run(s) of each, the one with the least CPU time shown.")
+
+
+def _profile_table(before: dict[str, Any], after: dict[str, Any]) -> list[str]:
+    lines = ["| stage | before: 1 core (s) | after: 1 core (s) | where the time goes (after; cumulative s) |",
+             "|---|---|---|---|"]
+    old = {s["stage"]: s for s in before["stages"]}
+    lines.append(f"| start-up (imports, plugins) | {_s(before['start_s'], 2)} | {_s(after['start_s'], 2)} | |")
+    for stage in after["stages"]:
+        o = old.get(stage["stage"], {})
+        where = "; ".join(f"`{e['function']}` {e['cumulative_s']:.2f}" for e in stage["cumulative"][:3])
+        lines.append(f"| {stage['stage']} | {_s(o.get('cpu_s'), 2)} | {_s(stage['cpu_s'], 2)} | {where} |")
+    return lines
+
+
+def _own_table(profile: dict[str, Any], stages: tuple[str, ...]) -> list[str]:
+    lines = ["| stage | function | calls | own time (s) |", "|---|---|---|---|"]
+    for stage in profile["stages"]:
+        if stage["stage"] not in stages:
+            continue
+        for e in stage["own"][:4]:
+            lines.append(f"| {stage['stage']} | `{e['function']}` | {e['calls']} | {e['own_s']:.2f} |")
+    return lines
+
+
+COUNTS = (
+    ("grid_nodes", "grid nodes"),
+    ("refinement_stages", "grid refinement stages"),
+    ("adaptation_steps", "grid adaptation steps"),
+    ("swept_sweeps", "swept-strip sweeps"),
+    ("verification_samples", "verification samples"),
+    ("verification_sub_poses", "CL path sub-poses"),
+    ("verification_pairs", "CL path sample-pose pairs"),
+    ("joint_space_points", "joint-space motion points"),
+    ("joint_space_sub_poses", "joint-space sub-poses"),
+    ("joint_space_pairs", "joint-space sample-pose pairs"),
+    ("verdict", "verdict"),
+)
+
+
+def _counts_table(before: dict[str, Any], after: dict[str, Any]) -> list[str]:
+    lines = ["| what | before | after |", "|---|---|---|"]
+    for key, label in COUNTS:
+        b, c = before["counts"].get(key), after["counts"].get(key)
+        fmt = (lambda x: "–" if x is None else (f"{x:,}" if isinstance(x, int) else str(x)))
+        lines.append(f"| {label} | {fmt(b)} | {fmt(c)} |")
+    return lines
+
+
+def _runs_table(a: dict[str, Any]) -> list[str]:
+    lines = ["| job | wall before → after (s) | CPU before → after (s) | grid CPU (s) | orient CPU (s) "
+             "| verify CPU (s) | peak RSS (MB) | verdict | load at start |", "|---|---|---|---|---|---|---|---|---|"]
+    jobs = [j for j in JOBS if j in a["runs"][0]["after"]["jobs"]]
+    for job in jobs:
+        b, c = _best(a, "before", job), _best(a, "after", job)
+
+        def stage(r, name):
+            return r.get("stages_cpu_s", {}).get(name, r.get("stages_s", {}).get(name))
+
+        lines.append(
+            f"| {job} | {_s(b['wall_s'])} → {_s(c['wall_s'])} | {_s(b['cpu_s'])} → {_s(c['cpu_s'])} "
+            f"| {_s(stage(b, 'grid'))} → {_s(stage(c, 'grid'))} | {_s(stage(b, 'orient'))} → {_s(stage(c, 'orient'))} "
+            f"| {_s(stage(b, 'verify'))} → {_s(stage(c, 'verify'))} "
+            f"| {_s(b['process_peak_rss_mb'], 0)} → {_s(c['process_peak_rss_mb'], 0)} | {b['verdict']} → {c['verdict']} "
+            f"| {_s(b.get('load_average'))}, {_s(c.get('load_average'))} |")
+    return lines
+
+
+def _scallops(a: dict[str, Any]) -> list[str]:
+    out = []
+    for job in [j for j in JOBS if j in a["runs"][0]["after"]["jobs"]]:
+        b, c = _best(a, "before", job), _best(a, "after", job)
+        same = b.get("max_scallop_mm") == c.get("max_scallop_mm") and b.get("grid") == c.get("grid")
+        out.append(f"* {job}: max scallop {_s(b.get('max_scallop_mm'), 4)} → {_s(c.get('max_scallop_mm'), 4)} mm, "
+                   f"grid {b.get('grid', {}).get('nodes')} → {c.get('grid', {}).get('nodes')} nodes"
+                   f"{' (the same outputs)' if same else ''}.")
+    return out
+
+
+def _goal(a: dict[str, Any]) -> str:
+    c = _best(a, "after", "unimodal")
+    return (f"| Example 1 `csfc run` with verification ≤ 3 s | not met: {_s(c['wall_s'])} s wall, {_s(c['cpu_s'])} s CPU "
+            f"(grid {_s(c['stages_cpu_s'].get('grid'))} s, verification {_s(c['stages_cpu_s'].get('verify'))} s CPU) |")
+
+
+def render(a: dict[str, Any]) -> str:
+    """``docs/performance.md`` from the artefact: every figure on it comes from the measured runs."""
+    before, after = a["profile_before"], a["profile_after"]
+    text = [
+        "# Performance", "",
+        "Where a run's time goes, how to measure it, and what was done about it (issue 15). This page is",
+        "written from measured runs (`python -m csfc_core.drivers.performance_page docs --before-tree DIR`,",
+        "which keeps their figures in `docs/measured/performance.json`): no figure on it is typed by hand.", "",
+        _machine_line(a), "",
+        "The machine is shared, so wall times move with the other work on it; the CPU time (user + system,",
+        "every thread) moves much less, and the before/after comparisons below are made on it.", "",
+        "## Measuring", "",
+        "Per-stage wall and CPU time and peak memory of whole runs, each job in its own interpreter",
+        "(imports and start-up counted, as a user sees them), as JSON; `--tree DIR` runs another checkout",
+        "(e.g. `git worktree add DIR <commit>`) so that before and after are measured with one command:", "",
+        "<!-- skip: next -->", "```console",
+        "$ python benchmarks/pipeline.py                      # unimodal (Example 1), pocket, blade",
+        "$ python benchmarks/pipeline.py --all                # + benchmarks/jobs/dome_ball.toml, bspline_face.toml",
+        "$ python benchmarks/pipeline.py --jobs unimodal --repeat 3 --tree ../csfc-old",
+        "```", "",
+        "Every run's `timing.json` holds the same figures: `{stage}_s` (wall time of the stage),",
+        "`{stage}_cpu_s` (its CPU time, every thread), `{stage}_peak_rss_mb` (the process's peak resident",
+        "set size after the stage) and `peak_rss_mb`.", "",
+        "Every stage of one job under cProfile, with the functions that take its time (`CSFC_THREADS=1`,",
+        "since cProfile sees only the main thread: the times are those of one core):", "",
+        "<!-- skip: next -->", "```console",
+        "$ python benchmarks/profile_stages.py --job unimodal --top 8 [--tree DIR]",
+        "$ python -X importtime -m csfc_core run unimodal --out out --until region 2> imports.txt",
+        "```", "",
+        "`benchmarks/grids.py` times the grid generators alone, `benchmarks/verify.py` the verifier,",
+        "`benchmarks/strip.py` the strip models.", "",
+        "## Example 1, profiled", "",
+        "`python benchmarks/profile_stages.py` on both trees (CPU time of each stage on one core; the",
+        "functions are the three csfc functions with the most cumulative time below the stage itself):", "",
+        *_profile_table(before, after), "",
+        "What the stages did (the same job; the counts behind the times):", "",
+        *_counts_table(before, after), "",
+        "The functions with the most time in their own body, after (numpy's and scipy's C functions",
+        "included: `pairs` holds the kd-tree search of the verifier, `_lee_chunk` the flat end's strip):", "",
+        *_own_table(after, ("grid", "verify")), "",
+        "## Before and after", "",
+        "`python benchmarks/pipeline.py` on both trees, alternating (whole `csfc run` with verification; the",
+        "stage columns are CPU time):", "",
+        *_runs_table(a), "",
+        "Outputs:", "",
+        *_scallops(a), "",
+        "## What changed", "",
+        "All of these leave every output file as it was (same grid, path, programs and reports; tested):", "",
+        "* **Zones of the verifier: a bounded search.** The depth of a sample below the region's boundary",
+        "  is only compared with the edge margin and the cutter radius, so the kd-tree search stops at that",
+        "  distance (`distance_upper_bound`). Unbounded, a sample in the middle of a large region is about",
+        "  as far from most of the boundary as from its nearest point, and the search visits most of it.",
+        "* **The joint-space verification draws no scallop map** that the run would throw away (the run",
+        "  writes the CL path's).",
+        "* **toolpath.png is drawn once**: the path stage no longer draws the picture that the kinematics",
+        "  stage replaces (it still does when the run stops before the kinematics stage).",
+        "* **Swept strip: the golden-section search only where it can matter.** The search between two",
+        "  sampled poses only lowers the height a pass leaves at a section point, and the strip asks only",
+        "  whether that height is over the tolerance; where the sampled poses already leave it within,",
+        "  the search is skipped. The lattice's factors are bit-identical.",
+        "* **One strip call per adaptation step** for both pair families of the grid, and one for both",
+        "  chords of the narrow direction (each call of the strip model has a fixed cost beside its cost",
+        "  per point). The grids are bit-identical.",
+        "* `timing.json` has each stage's CPU time; `benchmarks/pipeline.py` reports CPU times, the load",
+        "  average at the start of each run and runs other trees (`--tree`);",
+        "  `benchmarks/profile_stages.py` is new.", "",
+        "Earlier (before this page was generated): grid adaptation with `patience` (an option, off by",
+        "default), the narrow direction evaluated once per adaptation step, the orientation's gouge check",
+        "with one kd-tree query per pose, verification chunks on threads (`CSFC_THREADS`), lazy imports of",
+        "scipy.interpolate and scipy.optimize, and `csfc compare` / `csfc sweep` on one worker per core",
+        "(`--jobs N`).", "",
+        "## Goals of issue 15, and where they stand", "",
+        "| goal | now |", "|---|---|",
+        _goal(a),
+        "| `csfc compare` on Example 1 ≤ 60 s | not measured here (`docs/table1.md` records the last run's wall time) |",
+        "| dome-kind ball job ≤ 0.1 × OpenCAMLib, ≤ 1 GB | job file in `benchmarks/jobs/dome_ball.toml`; `benchmarks/peer_ocl.py` does not exist yet |",
+        "| 10⁶ cells to path ≤ 10 s | not worked on |",
+        "| B-spline face job ≤ 20 s | job file in `benchmarks/jobs/bspline_face.toml`; not measured here |",
+        "| gouge check ≥ 10⁵ poses/s | not measured here |", "",
+        "What is left, in the order the profile suggests:", "",
+        "* **The grid** is most of the run: every adaptation step evaluates the strip model at every pair",
+        "  and node and minimises the functional again, and Example 1 inserts about one line per",
+        "  refinement stage. Fewer stages (inserting more lines at once, or a coarse-to-fine start) and a",
+        "  compiled strip kernel (Lee's flat-end strip, `_lee_chunk`) are the candidates; both change the",
+        "  grids, so the lead's Table 1 must be measured again with them.",
+        "* **Verification** is dominated by the sample-pose pairs (the kd-tree search and the line-tool",
+        "  intervals). The joint-space verification machines the motion again on every sample, with more",
+        "  sub-poses than the CL path (its pieces are within 1 µm of the joint-interpolated curve). A",
+        "  coarser sub-pose step with the continuous-motion refinement bracketing each minimum (the",
+        "  `pose_step` option) cuts the pairs; it changes the reported scallops in their fourth digit.",
+        "* **Pictures**: matplotlib's import and the three PNGs.",
+    ]
+    return "\n".join(text) + "\n"
+
+
+# ------------------------------------------------------------------ command
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m csfc_core.drivers.performance_page", description=__doc__.splitlines()[0])
+    parser.add_argument("docs", type=Path, nargs="?", default=Path("docs"), help="the docs folder")
+    parser.add_argument("--before-tree", type=Path, help="the older csfc source tree to measure as 'before'")
+    parser.add_argument("--repeat", type=int, default=2, help="alternating runs of each tree (default 2)")
+    parser.add_argument("--render", action="store_true", help="only rewrite the page from the committed artefact")
+    args = parser.parse_args(argv)
+    path = args.docs / ARTEFACT
+    if args.render:
+        artefact = json.loads(path.read_text(encoding="utf-8"))
+    else:
+        if args.before_tree is None:
+            parser.error("--before-tree DIR is needed to measure (or --render)")
+        artefact = measure(args.before_tree.resolve(), max(1, args.repeat))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(artefact, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    (args.docs / PAGE).write_text(render(artefact), encoding="utf-8")
+    print(f"wrote {path} and {args.docs / PAGE}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
