@@ -49,6 +49,7 @@ def measure(before_tree: Path, repeat: int, jobs: tuple[str, ...] = JOBS) -> dic
     artefact = {
         "profile_before": _script("profile_stages.py", *tree),
         "profile_after": _script("profile_stages.py"),
+        "pose_step": _script("pose_step.py"),
         "runs": [],
     }
     for _ in range(repeat):  # alternate, so both trees see the same load as far as possible
@@ -143,6 +144,19 @@ def _runs_table(a: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _spread(a: dict[str, Any]) -> str:
+    """How much the CPU time of the same job moved between its runs, against the before/after change."""
+    parts = []
+    for job in [j for j in JOBS if j in a["runs"][0]["after"]["jobs"]]:
+        cpu = {side: [r[side]["jobs"][job]["cpu_s"] for r in a["runs"]] for side in ("before", "after")}
+        ratio = _best(a, "after", job)["cpu_s"] / _best(a, "before", job)["cpu_s"]
+        parts.append(f"{job} {ratio:.2f} (runs before {min(cpu['before']):.1f}–{max(cpu['before']):.1f} s, "
+                     f"after {min(cpu['after']):.1f}–{max(cpu['after']):.1f} s)")
+    return ("CPU time after / before: " + "; ".join(parts) + ". Where the runs of one tree spread as much as the "
+            "ratio moves from 1, the whole-run difference is within the machine's noise; the one-core profile "
+            "above, stage by stage, is the closer comparison.")
+
+
 def _scallops(a: dict[str, Any]) -> list[str]:
     out = []
     for job in [j for j in JOBS if j in a["runs"][0]["after"]["jobs"]]:
@@ -150,8 +164,23 @@ def _scallops(a: dict[str, Any]) -> list[str]:
         same = b.get("max_scallop_mm") == c.get("max_scallop_mm") and b.get("grid") == c.get("grid")
         out.append(f"* {job}: max scallop {_s(b.get('max_scallop_mm'), 4)} → {_s(c.get('max_scallop_mm'), 4)} mm, "
                    f"grid {b.get('grid', {}).get('nodes')} → {c.get('grid', {}).get('nodes')} nodes"
-                   f"{' (the same outputs)' if same else ''}.")
+                   f"{' (the same figures)' if same else ''}.")
     return out
+
+
+def _pose_step_table(a: dict[str, Any]) -> list[str]:
+    lines = ["| pose step (mm) | verify CPU (s) | CL sub-poses / pairs | CL max / p99 / mean scallop (mm) "
+             "| joint-space sub-poses / pairs | joint-space max / p99 / mean scallop (mm) | verdict |",
+             "|---|---|---|---|---|---|---|"]
+    for row in a["pose_step"]["steps"]:
+        cl, js = row["cl"], row["joint_space"]
+
+        def figures(x):
+            return f"{x['max_scallop_mm']:.5f} / {x['p99_scallop_mm']:.5f} / {x['mean_scallop_mm']:.6f}"
+
+        lines.append(f"| {row['pose_step_mm']:.3g} | {row['cpu_s']:.1f} | {cl['sub_poses']:,} / {cl['pairs']:,} "
+                     f"| {figures(cl)} | {js['sub_poses']:,} / {js['pairs']:,} | {figures(js)} | {row['verdict']} |")
+    return lines
 
 
 def _goal(a: dict[str, Any]) -> str:
@@ -204,10 +233,23 @@ def render(a: dict[str, Any]) -> str:
         "`python benchmarks/pipeline.py` on both trees, alternating (whole `csfc run` with verification; the",
         "stage columns are CPU time):", "",
         *_runs_table(a), "",
+        _spread(a), "",
         "Outputs:", "",
         *_scallops(a), "",
+        "## The verifier's sub-pose step", "",
+        "The verifier samples the motion every `pose_step` mm (default: its sample spacing) and refines",
+        "every minimum between two sub-poses on the continuous motion, so a coarser step finds fewer",
+        "sample-pose pairs for nearly the same figures. `python benchmarks/pose_step.py` (Example 1, the",
+        f"verify stage only: CL path and joint-space motion; load average {_s(a['pose_step']['load_average'])} "
+        "at its start):", "",
+        *_pose_step_table(a), "",
+        "The default is unchanged: a coarser step moves the reported figures (in their fourth or fifth",
+        "digit here), and the joint-space motion, whose pieces are already shorter than the step, gains",
+        "little.", "",
         "## What changed", "",
-        "All of these leave every output file as it was (same grid, path, programs and reports; tested):", "",
+        "All of these leave every output file as it was (same grid, path, programs and reports; tested).",
+        "They are small against the whole run: the costs that dominate (below) need changes that move the",
+        "outputs.", "",
         "* **Zones of the verifier: a bounded search.** The depth of a sample below the region's boundary",
         "  is only compared with the edge margin and the cutter radius, so the kd-tree search stops at that",
         "  distance (`distance_upper_bound`). Unbounded, a sample in the middle of a large region is about",
@@ -246,10 +288,12 @@ def render(a: dict[str, Any]) -> str:
         "  compiled strip kernel (Lee's flat-end strip, `_lee_chunk`) are the candidates; both change the",
         "  grids, so the lead's Table 1 must be measured again with them.",
         "* **Verification** is dominated by the sample-pose pairs (the kd-tree search and the line-tool",
-        "  intervals). The joint-space verification machines the motion again on every sample, with more",
-        "  sub-poses than the CL path (its pieces are within 1 µm of the joint-interpolated curve). A",
-        "  coarser sub-pose step with the continuous-motion refinement bracketing each minimum (the",
-        "  `pose_step` option) cuts the pairs; it changes the reported scallops in their fourth digit.",
+        "  intervals; the kd-tree's candidates are few more than the pairs it keeps, so the search",
+        "  itself is tight). The joint-space verification machines the motion again on every sample, with more",
+        "  sub-poses than the CL path: its pieces are within 1 µm of the joint-interpolated curve, while",
+        "  it is judged with the kinematic tolerance added to its limits. Pieces chosen for that",
+        "  allowance, or a coarse-to-fine joint-space check, would cut most of its pairs; both change",
+        "  the joint-space figures.",
         "* **Pictures**: matplotlib's import and the three PNGs.",
     ]
     return "\n".join(text) + "\n"

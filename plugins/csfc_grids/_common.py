@@ -602,8 +602,8 @@ def narrow_direction(domain: Domain, P: FloatArray) -> tuple[FloatArray, FloatAr
     second = np.stack([-y / ku, x / kv], -1) * h
     strip = domain.request.strip
     # Both chords in one strip call (a call has a fixed cost of its own beside its cost per point).
-    both = np.asarray(strip.spacing_limit(np.stack([uv - first, uv - second]), np.stack([uv + first, uv + second])), float)
-    T1, T2 = both[0], both[1]
+    both = strip.spacing_limit(np.stack([uv - first, uv - second]), np.stack([uv + first, uv + second]))
+    T1, T2 = np.broadcast_to(np.asarray(both, float), (2,) + uv.shape[:-1])  # (a test model may give one number)
     # Where the strip is undefined (no gouge-free orientation) nothing can be
     # adapted: treat it as isotropic with the widest width seen.
     finite = np.r_[T1[np.isfinite(T1)], T2[np.isfinite(T2)]]

@@ -111,8 +111,9 @@ def _evaluate_families(families, strip) -> list[PairField]:
     picked = [(uv_a[active], uv_b[active]) for uv_a, uv_b, active in families]
     a = np.concatenate([x for x, _ in picked]) if picked else np.empty((0, 2))
     b = np.concatenate([y for _, y in picked]) if picked else np.empty((0, 2))
-    W_all = np.asarray(strip.chord(a, b), float) if len(a) else np.empty(0)
-    T_all = np.asarray(strip.spacing_limit(a, b), float) if len(a) else np.empty(0)
+    # Broadcast as evaluate_pairs' assignment does (a strip model may answer with one number).
+    W_all = np.broadcast_to(np.asarray(strip.chord(a, b), float), (len(a),)) if len(a) else np.empty(0)
+    T_all = np.broadcast_to(np.asarray(strip.spacing_limit(a, b), float), (len(a),)) if len(a) else np.empty(0)
     out, start = [], 0
     for (uv_a, uv_b, active), (fa, fb) in zip(families, picked):
         W = np.full(active.shape, np.nan)

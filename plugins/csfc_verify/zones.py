@@ -12,8 +12,9 @@ verifier reports them by *zone*:
 Depths are 3-D distances from each sample to points of the boundary loops
 (the outer loop, which is the domain's edge on an untrimmed surface, and
 every hole) placed at most ``step`` mm apart on the surface; a kd-tree
-answers them in one batch. The zones need a depth only up to one cutter radius,
-so the search is bounded (``reach``): deeper samples get ``inf``. Unbounded, a
+answers them in one batch. The zones need a depth only up to the larger of the
+edge margin and the cutter radius, so the search is bounded (``reach``): deeper
+samples may get ``inf``. Unbounded, a
 sample in the middle of a large region is about equally far from most of the
 boundary and the kd-tree visits most of it.
 

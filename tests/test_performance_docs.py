@@ -1,0 +1,57 @@
+"""Docs from runs: docs/performance.md is what the measured benchmarks' artefact renders to."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from csfc_core.drivers import performance_page
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+@pytest.fixture(scope="module")
+def artefact() -> dict:
+    return json.loads((DOCS / performance_page.ARTEFACT).read_text(encoding="utf-8"))
+
+
+def test_the_page_is_written_from_the_measured_runs(artefact):
+    page = (DOCS / performance_page.PAGE).read_text(encoding="utf-8")
+    assert page == performance_page.render(artefact), (
+        "docs/performance.md differs: run python -m csfc_core.drivers.performance_page docs --render")
+    # The times are the machine's, written with it and the load it was under.
+    on = artefact["runs"][0]["after"]["machine"]
+    assert on["processor"] in page and f"{on['cores']} cores" in page and on["date"] in page
+    assert "load average" in page
+
+
+def test_the_page_changes_with_the_runs(artefact):
+    moved = json.loads(json.dumps(artefact))
+    for run in moved["runs"]:
+        run["after"]["jobs"]["unimodal"]["cpu_s"] += 1000.0
+        run["after"]["jobs"]["unimodal"]["wall_s"] += 1000.0
+    page = performance_page.render(moved)
+    best = min(r["after"]["jobs"]["unimodal"]["cpu_s"] for r in moved["runs"])
+    assert f"{best:.1f}" in page and page != performance_page.render(artefact)
+    moved["profile_after"]["stages"][3]["cpu_s"] = 123.456
+    assert "123.46" in performance_page.render(moved)
+
+
+def test_the_artefact_measured_both_trees_and_every_job(artefact):
+    assert artefact["runs"], "no runs"
+    for run in artefact["runs"]:
+        assert run["after"]["tree"] == "this tree" and run["before"]["tree"] != "this tree"
+        for side in ("before", "after"):
+            for job in performance_page.JOBS:
+                got = run[side]["jobs"][job]
+                assert got["exit_code"] in (0, 3) and got["cpu_s"] > 0 and got["wall_s"] > 0
+    assert [s["stage"] for s in artefact["profile_after"]["stages"]] == list(performance_page.STAGES)
+
+
+def test_no_path_of_the_measuring_machine_is_on_the_page_or_in_the_artefact():
+    for name in (performance_page.PAGE, performance_page.ARTEFACT):
+        text = (DOCS / name).read_text(encoding="utf-8")
+        assert not re.search(r"(/tmp/|/home/|/work/|/root/|site-packages)", text), name
