@@ -191,15 +191,20 @@ def _goal(a: dict[str, Any]) -> str:
 
 def render(a: dict[str, Any]) -> str:
     """``docs/performance.md`` from the artefact: every figure on it comes from the measured runs."""
-    before, after = a["profile_before"], a["profile_after"]
-    text = [
+    return "\n".join(_intro(a) + _results(a) + _changes_and_left(a)) + "\n"
+
+
+def _intro(a: dict[str, Any]) -> list[str]:
+    """Title, the machine, and how to measure."""
+    return [
         "# Performance", "",
         "Where a run's time goes, how to measure it, and what was done about it (issue 15). This page is",
         "written from measured runs (`python -m csfc_core.drivers.performance_page docs --before-tree DIR`,",
         "which keeps their figures in `docs/measured/performance.json`): no figure on it is typed by hand.", "",
         _machine_line(a), "",
-        "The machine is shared, so wall times move with the other work on it; the CPU time (user + system,",
-        "every thread) moves much less, and the before/after comparisons below are made on it.", "",
+        "The machine is shared, so wall times move with the other work on it. The CPU time (user + system,",
+        "every thread) is less affected, not unaffected (cores busy with other work also run slower): the",
+        "before/after comparisons below are made on it, with the spread between runs of one tree.", "",
         "## Measuring", "",
         "Per-stage wall and CPU time and peak memory of whole runs, each job in its own interpreter",
         "(imports and start-up counted, as a user sees them), as JSON; `--tree DIR` runs another checkout",
@@ -220,6 +225,13 @@ def render(a: dict[str, Any]) -> str:
         "```", "",
         "`benchmarks/grids.py` times the grid generators alone, `benchmarks/verify.py` the verifier,",
         "`benchmarks/strip.py` the strip models.", "",
+    ]
+
+
+def _results(a: dict[str, Any]) -> list[str]:
+    """The profile, the before/after runs and the sub-pose step."""
+    before, after = a["profile_before"], a["profile_after"]
+    return [
         "## Example 1, profiled", "",
         "`python benchmarks/profile_stages.py` on both trees (CPU time of each stage on one core; the",
         "functions are the three csfc functions with the most cumulative time below the stage itself):", "",
@@ -246,6 +258,12 @@ def render(a: dict[str, Any]) -> str:
         "The default is unchanged: a coarser step moves the reported figures (in their fourth or fifth",
         "digit here), and the joint-space motion, whose pieces are already shorter than the step, gains",
         "little.", "",
+    ]
+
+
+def _changes_and_left(a: dict[str, Any]) -> list[str]:
+    """What changed, the goals of issue 15 and what is left."""
+    return [
         "## What changed", "",
         "All of these leave every output file as it was (same grid, path, programs and reports; tested).",
         "They are small against the whole run: the costs that dominate (below) need changes that move the",
@@ -296,7 +314,6 @@ def render(a: dict[str, Any]) -> str:
         "  the joint-space figures.",
         "* **Pictures**: matplotlib's import and the three PNGs.",
     ]
-    return "\n".join(text) + "\n"
 
 
 # ------------------------------------------------------------------ command
