@@ -170,11 +170,11 @@ def _verify_options(job: Job) -> dict[str, Any]:
 
 
 def verify_toolpath(
-    setup: Setup, toolpath: Toolpath, registry: Registry, progress: Progress = no_progress
+    setup: Setup, toolpath: Toolpath, registry: Registry, progress: Progress = no_progress, *, files: bool = True
 ) -> tuple[dict[str, Any], dict[str, bytes]]:
-    """Virtual machining of a CL path with the job's verifier (``[verify] verifier``):
-    the report and its files: ``scallop.png`` when the verifier draws one, ``machined.stl``
-    when the job asks for it (``[output] stl``)."""
+    """Virtual machining of a CL path with the job's verifier (``[verify] verifier``): the
+    report and, unless ``files`` is false, its files: ``scallop.png`` when the verifier draws
+    one, ``machined.stl`` when the job asks for it (``[output] stl``)."""
     job = setup.job
     verifier = registry.load("verifier", job.plugin_name("verify"))()
     want_stl = bool(job["output"]["stl"])
@@ -193,15 +193,15 @@ def verify_toolpath(
         report = verifier.verify(request)
     except InputError as exc:
         raise exc.located(source=job.source) from None
-    files: dict[str, bytes] = {}
-    picture = getattr(verifier, "scallop_png", None)
+    out: dict[str, bytes] = {}
+    picture = getattr(verifier, "scallop_png", None) if files else None
     if callable(picture):
-        files["scallop.png"] = picture()
+        out["scallop.png"] = picture()
     report = {"verifier": job.plugin_name("verify"), "status": "done", **report}
-    if want_stl:
-        files["machined.stl"] = machined_stl(verifier, job)
-        report["machined_stl"] = {"file": "machined.stl", "triangles": int.from_bytes(files["machined.stl"][80:84], "little")}
-    return report, files
+    if want_stl and files:
+        out["machined.stl"] = machined_stl(verifier, job)
+        report["machined_stl"] = {"file": "machined.stl", "triangles": int.from_bytes(out["machined.stl"][80:84], "little")}
+    return report, out
 
 
 def machined_stl(verifier: Verifier, job: Job) -> bytes:
@@ -273,7 +273,8 @@ def path_stage(state: RunState) -> None:
         **path.metrics(),
         **{k: v for k, v in path.info.items() if isinstance(v, (int, float, str, bool))},
     }
-    draw_path(state)
+    if not state.redraws_path:  # the kinematics stage replaces this picture: drawing it would be wasted
+        draw_path(state)
 
 
 def draw_path(state: RunState) -> None:
@@ -473,23 +474,25 @@ def verify_first_program(state: RunState) -> dict[str, Any]:
             motion = post.read_motion(data, entry["file"])
         except NotAvailableError:
             continue
-        return verify_program_motion(state.setup, motion, state.kinematics, state.registry, state.progress)[0]
+        # The run writes the CL path's scallop map only: the motion's is not drawn.
+        return verify_program_motion(state.setup, motion, state.kinematics, state.registry, state.progress,
+                                     files=False)[0]
     return {"status": "skipped", "reason": "no machine program that csfc can read back as joint moves"}
 
 
 def verify_program_motion(setup: Setup, motion, kin: Kinematics, registry: Registry,
-                          progress: Progress = no_progress) -> tuple[dict[str, Any], dict[str, bytes]]:
+                          progress: Progress = no_progress, *, files: bool = True) -> tuple[dict[str, Any], dict[str, bytes]]:
     """Deviation and virtual machining of a program's moves on the job's machine
-    (:mod:`csfc_core.stages.joint_space`): the report and the verifier's files of the motion
-    (:func:`verify_toolpath`)."""
+    (:mod:`csfc_core.stages.joint_space`): the report and, unless ``files`` is false, the
+    verifier's files of the motion (:func:`verify_toolpath`)."""
     from csfc_core.stages.joint_space import verify_motion
 
     joints = motion.joints(tuple(getattr(kin, "letters", ("A", "C"))))
     pictures: list[dict[str, bytes]] = []
 
     def machine(toolpath: Toolpath) -> dict[str, Any]:
-        report, files = verify_toolpath(setup, toolpath, registry, progress)
-        pictures.append(files)
+        report, out = verify_toolpath(setup, toolpath, registry, progress, files=files)
+        pictures.append(out)
         return report
 
     report = verify_motion(machine, kin, joints, motion.rapid, motion.lines, tolerance=setup.job.kinematic_tolerance,
