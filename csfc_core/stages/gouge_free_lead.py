@@ -90,9 +90,9 @@ class GougeFreeLead:
         # bin takes the largest of itself and its two neighbours: interpolated between bins, a
         # lead is then never below the need of either bin. Between nodes the interpolation is
         # plain bilinear. A spatial maximum as well would raise the lead over a band two tool
-        # radii wide beside every flank (Example 1: CSFC 6169 mm of CL feed against 5202 mm),
-        # while what plain interpolation leaves the orientation stage to re-tilt is a degree here
-        # and there (193 poses of Example 1's CSFC, 92 of its zigzag along v).
+        # radii wide beside every flank (Example 1, when this was written: CSFC 6169 mm of CL
+        # feed against 5202 mm), while what plain interpolation leaves the orientation stage to
+        # re-tilt is a degree here and there (then 193 poses of that CSFC path).
         m = self.measured
         self.table = np.maximum(m, np.maximum(np.roll(m, 1, axis=-1), np.roll(m, -1, axis=-1)))
 
