@@ -51,5 +51,32 @@ def test_every_configured_module_and_test_exists():
     script = load_script()
     for module, tests in script.MODULES.items():
         assert (ROOT / module).is_file(), module
-        assert tests and all((ROOT / t).is_file() for t in tests), module
+        assert tests and all((ROOT / t.split("::")[0]).is_file() for t in tests), module
         assert script.runner(module).endswith(module)  # its doctests run too
+
+
+def test_executed_lines_cover_whole_statements_but_not_unrun_bodies():
+    script = load_script()
+    source = (
+        "def f(x):\n"            # 1: executed (the def runs on import)
+        "    return g(\n"        # 2: executed
+        "        x,\n"           # 3: part of line 2's statement
+        "        1)\n"           # 4: likewise
+        "\n"
+        "def unused(y):\n"       # 6: executed (def)
+        "    return y + 1\n"     # 7: never run
+        "if f(2):\n"             # 8: executed header
+        "    z = (1,\n"          # 9: never run
+        "         2)\n"          # 10
+    )
+    assert script.statement_lines(source, {1, 2, 6, 8}) == {1, 2, 3, 4, 6, 8}
+
+
+def test_mutants_on_unexecuted_lines_count_as_survivors(tmp_path):
+    script = load_script()
+    script.CACHE = tmp_path / ".mutmut-cache"
+    module = "plugins/csfc_cutters/ball.py"
+    fake_cache(script.CACHE, [(module, 9, "ok_killed"), (module, 10, "ok_killed"), (module, 11, "bad_survived")])
+    r = script.results(module, skipped=[{"line": 40, "status": "unexecuted"}, {"line": 40, "status": "unexecuted"}])
+    assert (r["mutants"], r["killed"], r["survived"], r["unexecuted"]) == (5, 2, 1, 2)
+    assert r["score"] == 0.4 and r["unexecuted_lines"] == [40]

@@ -47,6 +47,16 @@ def test_closed_form_over_many_leads():
     np.testing.assert_allclose(wl + wr, expected, atol=1e-9)
 
 
+@pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2])
+def test_closed_form_when_the_edge_is_within_one_grid_step_of_the_cc_point(h):
+    # A fine finish (small h) at a steep lead puts the edge within the first
+    # 2.8-degree step of the sampling grid: the bracket then starts at the CC node
+    # itself, whose cos and sin are set exactly.
+    leads = np.array([10.0, 30.0, 60.0, 80.0])
+    wl, wr = widths(np.zeros_like(leads), leads, 0.0, h)
+    np.testing.assert_allclose(wl + wr, [closed_form(x, h=h) for x in leads], rtol=1e-9)
+
+
 def test_tilt_makes_the_strip_asymmetric_and_left_is_plus_y():
     # With om > 0 the tool turns from x_l towards y_l, its disc centre moves to -y_l
     # (right), and the lower arc is flatter on the right: the right strip is wider.
