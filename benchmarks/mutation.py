@@ -81,10 +81,6 @@ MODULES: dict[str, list[str]] = {
     "postprocessors/csfc_post/_common.py": POST_TESTS,
 }
 
-#: mutmut 2.5 hands its mutants to a fresh worker process every 100; on this machine the
-#: hand-over hung (the worker gone, mutmut waiting for it), so one worker checks them all.
-MUTMUT = "import sys, mutmut; mutmut.CYCLE_PROCESS_AFTER = 10**9; from mutmut.__main__ import climain; sys.exit(climain())"
-
 STATUS = {"ok_killed": "killed", "bad_survived": "survived", "bad_timeout": "timeout",
           "ok_suspicious": "suspicious", "skipped": "skipped", "untested": "untested"}
 
@@ -182,7 +178,7 @@ def run(module: str, every_line: bool = False) -> dict:
     CACHE.unlink(missing_ok=True)
     start = time.perf_counter()
     skipped = [] if every_line else unexecuted(module, measure_executed(module))
-    command = [sys.executable, "-c", MUTMUT, "run", "--paths-to-mutate", module, "--runner", runner(module),
+    command = ["mutmut", "run", "--paths-to-mutate", module, "--runner", runner(module),
                "--simple-output", "--no-progress", *([] if every_line else ["--use-coverage"])]
     done = subprocess.run(command, cwd=ROOT, env=environment(), capture_output=True, text=True)
     seconds = time.perf_counter() - start
