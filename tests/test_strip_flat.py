@@ -125,6 +125,21 @@ def test_edges_match_a_dense_scan_with_the_plain_circle_equation(kappa, lead, ti
     assert float(wr) == pytest.approx(er, abs=2e-4)
 
 
+def test_a_crossing_just_past_the_extreme_point_is_not_the_edge_in_a_mixed_batch():
+    # Lead 1 deg, tilt +-20 deg: the lower arc stays under h = 0.071 (its highest
+    # point, the extreme point, is at 0.0703 mm) and the rim crosses h on its upper
+    # arc 1 degree further on. In a batch with steeper tilts the grid covers more
+    # nodes than these points' lower arcs: the nodes past their extreme points must
+    # not be read as a crossing (it would move the edge by 3.4e-4 mm).
+    cases = [(1.0, 20.0), (1.0, -20.0), (1.0, 70.0), (1.0, -70.0)]
+    lead, tilt = (np.array(c) for c in zip(*cases))
+    wl, wr = widths(np.zeros(len(cases)), lead, tilt, h=0.071)
+    for i, (lam, om) in enumerate(cases):
+        el, er = _independent_edges(0.0, math.radians(lam), math.radians(om), h=0.071)
+        assert float(wl[i]) == pytest.approx(el, abs=5e-5)
+        assert float(wr[i]) == pytest.approx(er, abs=5e-5)
+
+
 def test_virtual_arc_form_is_continuous_through_zero_curvature():
     for lead, tilt in [(5.0, 0.0), (10.0, 20.0), (0.0, 0.0), (1.0, 30.0)]:
         w0 = np.array(widths(0.0, lead, tilt))
@@ -209,6 +224,35 @@ def test_widths_grow_with_the_scallop_tolerance(kappa, lead, tilt, h, dh):
     a = np.array(widths(kappa, lead, tilt, h))
     b = np.array(widths(kappa, lead, tilt, h + dh))
     assert np.all(b >= a - 1e-9)
+
+
+def test_the_rim_touches_the_cc_point_from_above_the_tangent_plane():
+    # The bottom rim (centre: the tip, radius r, square to the axis) has its lowest
+    # point along the normal at the CC point, and the axis is
+    # (sin lam cos om, sin lam sin om, cos lam) in (feed, normal x feed, normal).
+    rng = np.random.default_rng(11)
+    n_poses = 20
+    cc = rng.uniform(-10, 10, (n_poses, 3))
+    normal = rng.normal(size=(n_poses, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    feed = np.cross(normal, rng.normal(size=(n_poses, 3)))
+    feed /= np.linalg.norm(feed, axis=1, keepdims=True)
+    lead, tilt = np.radians(rng.uniform(1, 60, n_poses)), np.radians(rng.uniform(-60, 60, n_poses))
+    tip, axis = FLAT.tool_pose(cc, normal, feed, lead, tilt)
+    left = np.cross(normal, feed)
+    expected_axis = (np.sin(lead) * np.cos(tilt))[:, None] * feed + (np.sin(lead) * np.sin(tilt))[:, None] * left
+    expected_axis += np.cos(lead)[:, None] * normal
+    np.testing.assert_allclose(axis, expected_axis, atol=1e-12)
+    phi = np.linspace(0.0, 2.0 * np.pi, 3601)
+    for i in range(n_poses):
+        u = np.cross(axis[i], normal[i])
+        u /= np.linalg.norm(u)
+        v = np.cross(axis[i], u)
+        rim = tip[i] + R * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+        height = (rim - cc[i]) @ normal[i]
+        assert abs(float(np.dot(tip[i] - cc[i], axis[i]))) < 1e-12  # the CC point is in the rim's plane
+        assert height.min() == pytest.approx(0.0, abs=1e-5)  # nothing of the rim below the tangent plane
+        assert np.linalg.norm(rim[np.argmin(height)] - cc[i]) < 2e-2  # the lowest rim point is the CC point
 
 
 # ----------------------------------------------------------------- plugin
