@@ -168,6 +168,18 @@ def test_no_gouge_free_strip_where_the_section_is_tighter_than_the_tool():
     assert np.isfinite(wl[0]) and np.isnan(wl[1:]).all() and np.isnan(wr[1:]).all()
 
 
+def test_a_nan_lead_or_tilt_is_nan_at_that_point_only():
+    # Orientation can leave NaN where no gouge-free lead exists; the other points
+    # of the batch keep the widths they have on their own.
+    kappa = np.array([0.0, 0.0, 0.0, 0.05])
+    lead, tilt = np.array([10.0, np.nan, 10.0, 12.0]), np.array([20.0, 20.0, np.nan, 0.0])
+    wl, wr = widths(kappa, lead, tilt)
+    assert np.isnan(wl[1:3]).all() and np.isnan(wr[1:3]).all()
+    for i in (0, 3):
+        alone = widths(kappa[i], lead[i], tilt[i])
+        assert (float(wl[i]), float(wr[i])) == pytest.approx((float(alone[0]), float(alone[1])), abs=1e-12)
+
+
 def test_vectorised_over_mixed_shapes():
     kappa = np.linspace(-0.2, 0.2, 12).reshape(3, 4)
     lead = np.radians(15.0)
