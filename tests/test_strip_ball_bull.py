@@ -178,7 +178,7 @@ def test_bull_options():
         cls.from_options({"radius": 5, "corner_radius": 6})
     with pytest.raises(InputError, match="cutter.corner_radius: must be >= 0"):
         cls.from_options({"radius": 5, "corner_radius": -1})
-    with pytest.raises(InputError, match="cutter.length"):
+    with pytest.raises(InputError, match=r"cutter.length: must be >= the corner radius \(2 mm\), got 1"):
         cls.from_options({"radius": 5, "corner_radius": 2, "length": 1})
     ball = default_registry().load("cutter", "ball").from_options({"radius": 4})
     assert ball.cutter == Cutter("ball", 4.0, 4.0, 50.0)
