@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.model import Cutter
 from csfc_core.contracts.registry import default_registry
+from csfc_cutters._common import virtual_arc
 from csfc_cutters.ball import BallCutter
 from csfc_cutters.bull import BullCutter
 from csfc_cutters.flat import FlatCutter
@@ -149,6 +150,24 @@ def test_bull_on_a_plane_without_lead_is_ring_plus_corner():
     for rc in (0.5, 1.0, 2.0):
         expected = 2 * ((R - rc) + math.sqrt(rc * rc - (rc - H) ** 2))
         assert float(total(bull(rc), 0.0, 0.0, 0.0)) == pytest.approx(expected, abs=1e-9)
+
+
+@pytest.mark.parametrize("lead_deg", [0.0, 0.3, 0.6])
+def test_bull_whose_whole_profile_is_within_tolerance_ends_at_the_corner_equator(lead_deg):
+    # A small corner (0.04 mm) at a small lead on a concave section: the profile's
+    # highest point, the extreme point (R, rc + R0 sin lam), is below h = 0.1 mm, and on a
+    # concave section G(Y, Z) >= (Z - h) (kappa (Z + h) - 2) > 0 for Z < h, so all of the
+    # profile is within tolerance and each half-width is the arc to the foot of the extreme
+    # point, exactly (module notes); the corner above its equator is not part of the profile.
+    R0, rc = 3.0 - 0.04, 0.04
+    lam = math.radians(lead_deg)
+    for k in (0.01, 0.1, 0.2):
+        Y, Z = 3.0, rc + R0 * math.sin(lam)
+        assert Z < 0.1 and virtual_arc(Y, Z, k, 0.1) > 0
+        wl, wr = bull(rc, 3.0).strip_halfwidths(k, 0.1, lam, 0.0)
+        expected = math.atan2(k * Y, 1 - k * Z) / k
+        assert float(wl) == pytest.approx(expected, abs=1e-12)
+        assert float(wr) == pytest.approx(expected, abs=1e-12)
 
 
 def test_bull_is_continuous_as_the_lead_goes_to_zero():
