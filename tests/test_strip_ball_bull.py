@@ -187,6 +187,22 @@ def test_bull_min_lead_reduces_to_the_flat_and_ball_rules():
     np.testing.assert_allclose(got, np.arcsin([2 * 0.1 / 0.9, 2 * 0.2 / 0.8]))
 
 
+def test_bull_has_no_strip_where_the_section_is_tighter_than_the_tool_or_the_pose_is_nan():
+    # R k >= 1: no lead avoids gouging (min_lead is NaN there too); a NaN lead or tilt
+    # is NaN at its point only, the others keep the widths they have on their own.
+    tool = bull(1.0)
+    kappa = np.array([0.3, 1 / 3, 0.5, 0.0, 0.0, 0.05])
+    lead = np.radians([30.0, 30.0, 30.0, np.nan, 10.0, 12.0])
+    tilt = np.radians([0.0, 0.0, 0.0, 20.0, np.nan, 5.0])
+    wl, wr = tool.strip_halfwidths(kappa, H, lead, tilt)
+    assert np.isnan(tool.min_lead(kappa[1:3])).all()
+    assert np.isnan(wl[1:5]).all() and np.isnan(wr[1:5]).all()
+    for i in (0, 5):
+        alone = tool.strip_halfwidths(kappa[i], H, lead[i], tilt[i])
+        assert (float(wl[i]), float(wr[i])) == pytest.approx((float(alone[0]), float(alone[1])), abs=1e-12)
+        assert np.isfinite(alone).all()
+
+
 def test_bull_options():
     cls = default_registry().load("cutter", "bull")
     assert cls is BullCutter
