@@ -85,9 +85,19 @@ STATUS = {"ok_killed": "killed", "bad_survived": "survived", "bad_timeout": "tim
           "ok_suspicious": "suspicious", "skipped": "skipped", "untested": "untested"}
 
 
+#: mutmut 2.5 counts a mutant as killed only when the tests exit with 1, but pytest exits with 2
+#: when a mutant breaks the import of a test module: every failure is made exit code 1.
+PYTEST = "python -c 'import sys, pytest; sys.exit(1 if pytest.main(sys.argv[1:]) else 0)'"
+
+
+def pytest_args(module: str) -> list[str]:
+    """pytest's arguments for ``module``: stop at the first failure; its tests, then its doctests."""
+    return ["-x", "-q", "-p", "no:cacheprovider", *MODULES[module], module]
+
+
 def runner(module: str) -> str:
-    """The test command mutmut runs for each mutant of ``module``: stop at the first failure."""
-    return " ".join(["python -m pytest -x -q -p no:cacheprovider", *MODULES[module], module])
+    """The test command mutmut runs for each mutant of ``module``."""
+    return " ".join([PYTEST, *pytest_args(module)])
 
 
 def environment() -> dict[str, str]:
@@ -124,7 +134,7 @@ def measure_executed(module: str) -> set[int]:
     measured = ROOT / ".coverage-measured"
     measured.unlink(missing_ok=True)
     command = [sys.executable, "-m", "coverage", "run", f"--data-file={measured}", f"--include={path}",
-               "-m", *runner(module).split()[2:]]
+               "-m", "pytest", *pytest_args(module)]
     done = subprocess.run(command, cwd=ROOT, env=environment(), capture_output=True, text=True)
     if done.returncode:
         raise SystemExit(f"the tests of {module} fail unmutated:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}")

@@ -80,3 +80,18 @@ def test_mutants_on_unexecuted_lines_count_as_survivors(tmp_path):
     r = script.results(module, skipped=[{"line": 40, "status": "unexecuted"}, {"line": 40, "status": "unexecuted"}])
     assert (r["mutants"], r["killed"], r["survived"], r["unexecuted"]) == (5, 2, 1, 2)
     assert r["score"] == 0.4 and r["unexecuted_lines"] == [40]
+
+
+def test_a_mutant_that_breaks_an_import_counts_as_killed(tmp_path):
+    # pytest exits with 2 on a collection error; mutmut 2.5 counts only exit code 1 as killed.
+    import shlex
+    import subprocess
+    import sys
+
+    script = load_script()
+    broken = tmp_path / "test_broken.py"
+    broken.write_text("import no_such_module_here\n\ndef test_x():\n    pass\n")
+    command = shlex.split(script.PYTEST)
+    command[0] = sys.executable
+    done = subprocess.run([*command, "-q", "-p", "no:cacheprovider", str(broken)], capture_output=True, cwd=tmp_path)
+    assert done.returncode == 1

@@ -217,6 +217,8 @@ def test_bull_options():
         cls.from_options({"radius": 5, "corner_radius": 2, "length": 1})
     ball = default_registry().load("cutter", "ball").from_options({"radius": 4})
     assert ball.cutter == Cutter("ball", 4.0, 4.0, 50.0)
+    assert BallCutter.from_options({"radius": 4, "length": 4}).cutter.length == 4  # equal is enough
+    assert cls.from_options({"radius": 5, "corner_radius": 2, "length": 2}).cutter.length == 2
     with pytest.raises(InputError, match=r"cutter.length: must be >= the radius \(4 mm\), got 3"):
         BallCutter.from_options({"radius": 4, "length": 3})
 

@@ -267,6 +267,23 @@ def test_the_rim_touches_the_cc_point_from_above_the_tangent_plane():
         assert np.linalg.norm(rim[np.argmin(height)] - cc[i]) < 2e-2  # the lowest rim point is the CC point
 
 
+def test_the_pose_depends_on_the_feed_only_through_its_tangent_direction():
+    # The local frame's x_l is the feed projected onto the tangent plane: a feed with
+    # a component along the normal, or of another length, gives the same pose, and so
+    # does a normal of another length.
+    rng = np.random.default_rng(5)
+    cc = rng.uniform(-10, 10, (10, 3))
+    normal = rng.normal(size=(10, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    tangent = np.cross(normal, rng.normal(size=(10, 3)))
+    lead, tilt = np.radians(rng.uniform(1, 60, 10)), np.radians(rng.uniform(-60, 60, 10))
+    tip, axis = FLAT.tool_pose(cc, normal, tangent, lead, tilt)
+    skewed = 2.5 * tangent + rng.uniform(-3, 3, (10, 1)) * normal
+    tip2, axis2 = FLAT.tool_pose(cc, 3.0 * normal, skewed, lead, tilt)
+    np.testing.assert_allclose(tip2, tip, atol=1e-12)
+    np.testing.assert_allclose(axis2, axis, atol=1e-12)
+
+
 # ----------------------------------------------------------------- plugin
 def test_options_and_registration():
     cls = default_registry().load("cutter", "flat")
