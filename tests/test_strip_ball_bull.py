@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.model import Cutter
 from csfc_core.contracts.registry import default_registry
+from csfc_cutters._common import virtual_arc
 from csfc_cutters.ball import BallCutter
 from csfc_cutters.bull import BullCutter
 from csfc_cutters.flat import FlatCutter
@@ -151,6 +152,24 @@ def test_bull_on_a_plane_without_lead_is_ring_plus_corner():
         assert float(total(bull(rc), 0.0, 0.0, 0.0)) == pytest.approx(expected, abs=1e-9)
 
 
+@pytest.mark.parametrize("lead_deg", [0.0, 0.3, 0.6])
+def test_bull_whose_whole_profile_is_within_tolerance_ends_at_the_corner_equator(lead_deg):
+    # A small corner (0.04 mm) at a small lead on a concave section: the profile's
+    # highest point, the extreme point (R, rc + R0 sin lam), is below h = 0.1 mm, and on a
+    # concave section G(Y, Z) >= (Z - h) (kappa (Z + h) - 2) > 0 for Z < h, so all of the
+    # profile is within tolerance and each half-width is the arc to the foot of the extreme
+    # point, exactly (module notes); the corner above its equator is not part of the profile.
+    R0, rc = 3.0 - 0.04, 0.04
+    lam = math.radians(lead_deg)
+    for k in (0.01, 0.1, 0.2):
+        Y, Z = 3.0, rc + R0 * math.sin(lam)
+        assert Z < 0.1 and virtual_arc(Y, Z, k, 0.1) > 0
+        wl, wr = bull(rc, 3.0).strip_halfwidths(k, 0.1, lam, 0.0)
+        expected = math.atan2(k * Y, 1 - k * Z) / k
+        assert float(wl) == pytest.approx(expected, abs=1e-12)
+        assert float(wr) == pytest.approx(expected, abs=1e-12)
+
+
 def test_bull_is_continuous_as_the_lead_goes_to_zero():
     c = bull(1.0)
     for k in (-0.2, 0.0, 0.1):
@@ -168,6 +187,22 @@ def test_bull_min_lead_reduces_to_the_flat_and_ball_rules():
     np.testing.assert_allclose(got, np.arcsin([2 * 0.1 / 0.9, 2 * 0.2 / 0.8]))
 
 
+def test_bull_has_no_strip_where_the_section_is_tighter_than_the_tool_or_the_pose_is_nan():
+    # R k >= 1: no lead avoids gouging (min_lead is NaN there too); a NaN lead or tilt
+    # is NaN at its point only, the others keep the widths they have on their own.
+    tool = bull(1.0)
+    kappa = np.array([0.3, 1 / 3, 0.5, 0.0, 0.0, 0.05])
+    lead = np.radians([30.0, 30.0, 30.0, np.nan, 10.0, 12.0])
+    tilt = np.radians([0.0, 0.0, 0.0, 20.0, np.nan, 5.0])
+    wl, wr = tool.strip_halfwidths(kappa, H, lead, tilt)
+    assert np.isnan(tool.min_lead(kappa[1:3])).all()
+    assert np.isnan(wl[1:5]).all() and np.isnan(wr[1:5]).all()
+    for i in (0, 5):
+        alone = tool.strip_halfwidths(kappa[i], H, lead[i], tilt[i])
+        assert (float(wl[i]), float(wr[i])) == pytest.approx((float(alone[0]), float(alone[1])), abs=1e-12)
+        assert np.isfinite(alone).all()
+
+
 def test_bull_options():
     cls = default_registry().load("cutter", "bull")
     assert cls is BullCutter
@@ -178,10 +213,12 @@ def test_bull_options():
         cls.from_options({"radius": 5, "corner_radius": 6})
     with pytest.raises(InputError, match="cutter.corner_radius: must be >= 0"):
         cls.from_options({"radius": 5, "corner_radius": -1})
-    with pytest.raises(InputError, match="cutter.length"):
+    with pytest.raises(InputError, match=r"cutter.length: must be >= the corner radius \(2 mm\), got 1"):
         cls.from_options({"radius": 5, "corner_radius": 2, "length": 1})
     ball = default_registry().load("cutter", "ball").from_options({"radius": 4})
     assert ball.cutter == Cutter("ball", 4.0, 4.0, 50.0)
+    assert BallCutter.from_options({"radius": 4, "length": 4}).cutter.length == 4  # equal is enough
+    assert cls.from_options({"radius": 5, "corner_radius": 2, "length": 2}).cutter.length == 2
     with pytest.raises(InputError, match=r"cutter.length: must be >= the radius \(4 mm\), got 3"):
         BallCutter.from_options({"radius": 4, "length": 3})
 

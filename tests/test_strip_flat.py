@@ -47,6 +47,16 @@ def test_closed_form_over_many_leads():
     np.testing.assert_allclose(wl + wr, expected, atol=1e-9)
 
 
+@pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2])
+def test_closed_form_when_the_edge_is_within_one_grid_step_of_the_cc_point(h):
+    # A fine finish (small h) at a steep lead puts the edge within the first
+    # 2.8-degree step of the sampling grid: the bracket then starts at the CC node
+    # itself, whose cos and sin are set exactly.
+    leads = np.array([10.0, 30.0, 60.0, 80.0])
+    wl, wr = widths(np.zeros_like(leads), leads, 0.0, h)
+    np.testing.assert_allclose(wl + wr, [closed_form(x, h=h) for x in leads], rtol=1e-9)
+
+
 def test_tilt_makes_the_strip_asymmetric_and_left_is_plus_y():
     # With om > 0 the tool turns from x_l towards y_l, its disc centre moves to -y_l
     # (right), and the lower arc is flatter on the right: the right strip is wider.
@@ -115,6 +125,21 @@ def test_edges_match_a_dense_scan_with_the_plain_circle_equation(kappa, lead, ti
     assert float(wr) == pytest.approx(er, abs=2e-4)
 
 
+def test_a_crossing_just_past_the_extreme_point_is_not_the_edge_in_a_mixed_batch():
+    # Lead 1 deg, tilt +-20 deg: the lower arc stays under h = 0.071 (its highest
+    # point, the extreme point, is at 0.0703 mm) and the rim crosses h on its upper
+    # arc 1 degree further on. In a batch with steeper tilts the grid covers more
+    # nodes than these points' lower arcs: the nodes past their extreme points must
+    # not be read as a crossing (it would move the edge by 3.4e-4 mm).
+    cases = [(1.0, 20.0), (1.0, -20.0), (1.0, 70.0), (1.0, -70.0)]
+    lead, tilt = (np.array(c) for c in zip(*cases))
+    wl, wr = widths(np.zeros(len(cases)), lead, tilt, h=0.071)
+    for i, (lam, om) in enumerate(cases):
+        el, er = _independent_edges(0.0, math.radians(lam), math.radians(om), h=0.071)
+        assert float(wl[i]) == pytest.approx(el, abs=5e-5)
+        assert float(wr[i]) == pytest.approx(er, abs=5e-5)
+
+
 def test_virtual_arc_form_is_continuous_through_zero_curvature():
     for lead, tilt in [(5.0, 0.0), (10.0, 20.0), (0.0, 0.0), (1.0, 30.0)]:
         w0 = np.array(widths(0.0, lead, tilt))
@@ -141,6 +166,18 @@ def test_min_lead():
 def test_no_gouge_free_strip_where_the_section_is_tighter_than_the_tool():
     wl, wr = widths(np.array([0.3, 1 / 3, 0.5]), 30.0)
     assert np.isfinite(wl[0]) and np.isnan(wl[1:]).all() and np.isnan(wr[1:]).all()
+
+
+def test_a_nan_lead_or_tilt_is_nan_at_that_point_only():
+    # Orientation can leave NaN where no gouge-free lead exists; the other points
+    # of the batch keep the widths they have on their own.
+    kappa = np.array([0.0, 0.0, 0.0, 0.05])
+    lead, tilt = np.array([10.0, np.nan, 10.0, 12.0]), np.array([20.0, 20.0, np.nan, 0.0])
+    wl, wr = widths(kappa, lead, tilt)
+    assert np.isnan(wl[1:3]).all() and np.isnan(wr[1:3]).all()
+    for i in (0, 3):
+        alone = widths(kappa[i], lead[i], tilt[i])
+        assert (float(wl[i]), float(wr[i])) == pytest.approx((float(alone[0]), float(alone[1])), abs=1e-12)
 
 
 def test_vectorised_over_mixed_shapes():
@@ -199,6 +236,52 @@ def test_widths_grow_with_the_scallop_tolerance(kappa, lead, tilt, h, dh):
     a = np.array(widths(kappa, lead, tilt, h))
     b = np.array(widths(kappa, lead, tilt, h + dh))
     assert np.all(b >= a - 1e-9)
+
+
+def test_the_rim_touches_the_cc_point_from_above_the_tangent_plane():
+    # The bottom rim (centre: the tip, radius r, square to the axis) has its lowest
+    # point along the normal at the CC point, and the axis is
+    # (sin lam cos om, sin lam sin om, cos lam) in (feed, normal x feed, normal).
+    rng = np.random.default_rng(11)
+    n_poses = 20
+    cc = rng.uniform(-10, 10, (n_poses, 3))
+    normal = rng.normal(size=(n_poses, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    feed = np.cross(normal, rng.normal(size=(n_poses, 3)))
+    feed /= np.linalg.norm(feed, axis=1, keepdims=True)
+    lead, tilt = np.radians(rng.uniform(1, 60, n_poses)), np.radians(rng.uniform(-60, 60, n_poses))
+    tip, axis = FLAT.tool_pose(cc, normal, feed, lead, tilt)
+    left = np.cross(normal, feed)
+    expected_axis = (np.sin(lead) * np.cos(tilt))[:, None] * feed + (np.sin(lead) * np.sin(tilt))[:, None] * left
+    expected_axis += np.cos(lead)[:, None] * normal
+    np.testing.assert_allclose(axis, expected_axis, atol=1e-12)
+    phi = np.linspace(0.0, 2.0 * np.pi, 3601)
+    for i in range(n_poses):
+        u = np.cross(axis[i], normal[i])
+        u /= np.linalg.norm(u)
+        v = np.cross(axis[i], u)
+        rim = tip[i] + R * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+        height = (rim - cc[i]) @ normal[i]
+        assert abs(float(np.dot(tip[i] - cc[i], axis[i]))) < 1e-12  # the CC point is in the rim's plane
+        assert height.min() == pytest.approx(0.0, abs=1e-5)  # nothing of the rim below the tangent plane
+        assert np.linalg.norm(rim[np.argmin(height)] - cc[i]) < 2e-2  # the lowest rim point is the CC point
+
+
+def test_the_pose_depends_on_the_feed_only_through_its_tangent_direction():
+    # The local frame's x_l is the feed projected onto the tangent plane: a feed with
+    # a component along the normal, or of another length, gives the same pose, and so
+    # does a normal of another length.
+    rng = np.random.default_rng(5)
+    cc = rng.uniform(-10, 10, (10, 3))
+    normal = rng.normal(size=(10, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    tangent = np.cross(normal, rng.normal(size=(10, 3)))
+    lead, tilt = np.radians(rng.uniform(1, 60, 10)), np.radians(rng.uniform(-60, 60, 10))
+    tip, axis = FLAT.tool_pose(cc, normal, tangent, lead, tilt)
+    skewed = 2.5 * tangent + rng.uniform(-3, 3, (10, 1)) * normal
+    tip2, axis2 = FLAT.tool_pose(cc, 3.0 * normal, skewed, lead, tilt)
+    np.testing.assert_allclose(tip2, tip, atol=1e-12)
+    np.testing.assert_allclose(axis2, axis, atol=1e-12)
 
 
 # ----------------------------------------------------------------- plugin
