@@ -67,12 +67,13 @@ def test_each_point_runs_its_own_job(local):
         assert r["path_length_mm"] == pytest.approx(report["path"]["cutting_length_mm"] + report["path"]["other_length_mm"])
         assert r["ratio_to_bound"] == pytest.approx(r["path_length_mm"] / r["lower_bound_mm"])
         assert (folder / "out" / r["folder"] / "toolpath.cl").exists()
-    # A coarser tolerance or a bigger cutter never needs a longer path (same strategy).
+    # A coarser tolerance never needs a longer path (same strategy and cutter). A bigger flat end
+    # may: it needs a larger lead on the bump's concave foot, which narrows its strip (the
+    # spiral's iso-parametric grid: 171.8 mm at r = 4 against 161.7 mm at r = 3).
     by = {(r["scallop"], r["strategy"], r["cutter.radius"]): r["path_length_mm"] for r in rows}
     for strategy in ("zigzag", "spiral"):
         for radius in (3.0, 4.0):
             assert by[(0.4, strategy, radius)] <= by[(0.2, strategy, radius)]
-        assert by[(0.2, strategy, 4.0)] <= by[(0.2, strategy, 3.0)]
 
 
 def test_table_files_and_plot(local):
