@@ -52,6 +52,12 @@ def test_the_artefact_measured_both_trees_and_every_job(artefact):
 
 
 def test_no_path_of_the_measuring_machine_is_on_the_page_or_in_the_artefact():
+    # The folder that holds this checkout, the temporary folder, home folders, installed packages.
+    import tempfile
+
+    here = Path(__file__).resolve().parents[2].as_posix().rstrip("/") + "/"
+    places = [re.escape(Path(tempfile.gettempdir()).as_posix() + "/"), "/home/", "/root/", "site-packages"]
+    places += [re.escape(here)] if here != "/" else []
     for name in (performance_page.PAGE, performance_page.ARTEFACT):
         text = (DOCS / name).read_text(encoding="utf-8")
-        assert not re.search(r"(/tmp/|/home/|/work/|/root/|site-packages)", text), name
+        assert not re.search("|".join(places), text), name
