@@ -86,7 +86,7 @@ class GougeFreeLead:
         self.raised = (measured > local[:, None] + 1e-9).any(axis=1)
         self.checked = len(todo)
         # The lead a feed needs changes abruptly with its direction (on a concave flank it is the
-        # local rule's for half the turn and up to 10 degrees more for the other half), so every
+        # local rule's for half the turn and up to 12 degrees more for the other half), so every
         # bin takes the largest of itself and its two neighbours: interpolated between bins, a
         # lead is then never below the need of either bin. Between nodes the interpolation is
         # plain bilinear. A spatial maximum as well would raise the lead over a band two tool
