@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from csfc_core.stages.batches import in_chunks
 from csfc_core.stages.gouge_probe import GougeProbe
+from csfc_core.stages.swept_strip import tangent_frame
 
 FloatArray = NDArray[np.float64]
 
@@ -45,10 +46,6 @@ LEAD_STEP = math.radians(1.0)
 MAX_LEAD = math.radians(45.0)
 #: Nodes per batch, run on the strip model's threads.
 CHUNK = 256
-
-
-def _unit(a: FloatArray) -> FloatArray:
-    return a / np.linalg.norm(a, axis=-1, keepdims=True)
 
 
 class GougeFreeLead:
@@ -136,8 +133,7 @@ def needed_lead(strip, probe: GougeProbe, u: FloatArray, v: FloatArray, clearanc
     (or the point has no gouge-free lead at all)."""
     g = strip.geometry(u, v)
     local = strip.local_lead(g, for_strip=False)
-    e_u = _unit(g.d.Su)
-    e_v = np.cross(g.n, e_u)
+    e_u, e_v = tangent_frame(g)
     phi = 2.0 * np.pi * np.arange(DIRECTIONS) / DIRECTIONS
     node = np.repeat(np.arange(len(u)), DIRECTIONS)
     feeds = np.cos(np.tile(phi, len(u)))[:, None] * e_u[node] + np.sin(np.tile(phi, len(u)))[:, None] * e_v[node]

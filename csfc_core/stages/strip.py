@@ -166,7 +166,6 @@ class ScallopStrip:
         self._correction = None
         self._lead_field = None
         self._lattice = None
-        self._measuring = False
         self.source = source
         self._threads = bool(getattr(surface, "thread_safe", True))
 
@@ -223,14 +222,10 @@ class ScallopStrip:
     def _ensure_lead_field(self) -> None:
         """Measure the whole tool's gouge-free lead once, before any width or pose uses it
         (outside the chunked batches: they must not start batches of their own)."""
-        if self.swept and not self.fixed_lead and self._lead_field is None and not self._measuring:
+        if self.swept and not self.fixed_lead and self._lead_field is None:
             from csfc_core.stages.gouge_free_lead import GougeFreeLead
 
-            self._measuring = True
-            try:
-                self._lead_field = GougeFreeLead(self, self.lattice(), self.gouge_tolerance)
-            finally:
-                self._measuring = False
+            self._lead_field = GougeFreeLead(self, self.lattice(), self.gouge_tolerance)
 
     def lattice(self):
         """The swept model's lattice (:func:`~csfc_core.stages.swept_strip.correction_lattice`), made once."""
