@@ -11,13 +11,15 @@ import pytest
 from _surfaces import Cylinder, Example1
 from csfc_core.contracts.model import Cutter
 from csfc_core.stages.gouge_free_lead import DIRECTIONS, LEAD_STEP
-from csfc_core.stages.gouge_probe import GougeProbe
+from csfc_core.stages.gouge_probe import POSE_SHARE, GougeProbe
 from csfc_core.stages.strip import ScallopStrip
 from csfc_core.stages.swept_strip import tangent_frame
 from csfc_core.stages.tool_solid import ToolSolid
 from csfc_cutters.flat import FlatCutter
 
 R, H, TOL = 3.0, 0.1, 0.005
+#: The depth a planned pose may reach: the share of the tolerance the orientation allows a pose.
+CLEAR = POSE_SHARE * TOL
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +74,7 @@ def test_the_local_lead_gouges_where_the_field_raises_it(ridge):
         tips, axes = ridge.cutter.tool_pose(g.d.S, g.n, f, local, np.zeros(len(u)))
         worst = np.maximum(worst, probe.depth(tips, axes))
     # Every raise is needed: at the local rule's lead the heel is in the surface in some feed.
-    assert np.all(worst > TOL)
+    assert np.all(worst > CLEAR)
     assert np.median(worst) > 10 * TOL
 
 
@@ -85,7 +87,7 @@ def test_poses_at_the_planned_lead_clear_the_surface_at_the_nodes(ridge):
         local = ridge.local_lead(g, for_strip=False)
         assert np.all(lead >= local - 1e-12)
         tips, axes = ridge.cutter.tool_pose(g.d.S, g.n, f, lead, tilt)
-        assert probe.depth(tips, axes).max() <= TOL + 1e-9
+        assert probe.depth(tips, axes).max() <= CLEAR + 1e-9
 
 
 def test_the_measured_lead_is_the_least_that_clears(ridge):
@@ -104,7 +106,7 @@ def test_the_measured_lead_is_the_least_that_clears(ridge):
         for lead, clear in ((measured[rows, b], True), (measured[rows, b] - LEAD_STEP, False)):
             tips, axes = ridge.cutter.tool_pose(g.d.S[rows], g.n[rows], f, lead, np.zeros(len(rows)))
             depth = probe.depth(tips, axes)
-            assert np.all(depth <= TOL) if clear else np.all(depth > TOL)
+            assert np.all(depth <= CLEAR) if clear else np.all(depth > CLEAR)
         checked += len(rows)
     assert checked > 50
 

@@ -119,9 +119,11 @@ def test_csfc_run_verifies_the_program_in_joint_space(tmp_path, cli):
 
 
 def test_joint_moves_that_leave_the_cl_path_fail_with_the_deviation(tmp_path, cli):
-    # A program written with refinement in effect disabled (a 50 mm kinematic tolerance), verified
-    # against the job's own tolerance: the C turns over long moves swing the tip off the CL moves.
-    loose = SMALL_JOB.replace("scallop = 0.2", "scallop = 0.2\nkinematic = 50.0")
+    # A program written with refinement in effect disabled (50 mm kinematic and gouge tolerances: the
+    # joints may leave the CL moves and sink towards the surface by that much), verified against the
+    # job's own tolerances: the C turns over long moves swing the tip off the CL moves.
+    loose = SMALL_JOB.replace("scallop = 0.2", "scallop = 0.2\nkinematic = 50.0").replace(
+        "lead = 2.0", "lead = 2.0\ngouge_tolerance = 50.0")
     (tmp_path / "loose.toml").write_text(loose)
     (tmp_path / "small.toml").write_text(SMALL_JOB)
     assert cli("run", tmp_path / "loose.toml", "--out", tmp_path / "loose", "--no-verify").code == 0
@@ -138,3 +140,20 @@ def test_joint_moves_that_leave_the_cl_path_fail_with_the_deviation(tmp_path, cl
     # The line named is a feed move of the program.
     text = (tmp_path / "loose" / "loose.ngc").read_text().splitlines()
     assert text[line - 1].startswith(("G1", "X", "Y", "Z", "A", "C"))
+
+
+@pytest.mark.parametrize("scallop, gouge, status", [(0.105, 0.004, "pass"), (0.115, 0.004, "fail"), (0.05, 0.006, "fail")])
+def test_the_executed_motion_is_judged_by_the_cl_paths_own_limits(scallop, gouge, status):
+    """The surface the machine leaves must be within the tolerances: no allowance for the joints'
+    deviation (which the kinematics stage bounds) is added to the scallop or gouge limit."""
+    from csfc_core.stages.verdict import judge
+
+    clean = {"judged": {"max_scallop_mm": 0.05, "uncut_samples": 0}, "scallop_limit_mm": 0.11, "max_gouge_mm": 0.0}
+    executed = {"judged": {"max_scallop_mm": scallop, "uncut_samples": 0}, "scallop_limit_mm": 0.11,
+                "max_gouge_mm": gouge}
+    joint = {"status": "done", "verification": executed, "max_deviation_mm": 0.09, "deviation_limit_mm": 0.101,
+             "program": "job.ngc", "max_deviation_line": 7, "moves_over_deviation": 0}
+    verdict = judge(clean, scallop=0.1, gouge_limit=0.005, joint_space=joint)
+    assert verdict["status"] == status
+    assert all(r.startswith("joint space: ") for r in verdict["reasons"])
+    assert verdict["joint_space"]["max_gouge_mm"] == gouge

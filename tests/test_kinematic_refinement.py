@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from _gcode import toolpath_from, unit_axes
-from csfc_core.contracts.model import MoveKind, Poses, Toolpath
+from csfc_core.contracts.model import Cutter, MoveKind, Poses, Toolpath
 from csfc_core.stages.kinematic_error import REFINE_SHARE, kinematic_error, limit_kinematic_error
 from csfc_core.stages.verdict import judge, kinematic_reason, unverified
 from csfc_machines.plugin import builtin_kinematics
@@ -169,3 +169,81 @@ def test_kinematic_error_of_a_reorientation_on_the_spot_is_the_tip_excursion():
 def test_kinematic_error_rejects_segments_of_different_counts():
     with pytest.raises(ValueError, match=r"^joints_a and joints_b differ in shape: \(2, 5\) and \(3, 5\)$"):
         kinematic_error(CurveKinematics(arc(1.0, 1.0)), np.zeros((2, 5)), np.zeros((3, 5)))
+
+
+# ------------------------------------------------------------ sink towards the surface
+class TurningKinematics:
+    """A stand-in machine whose tip follows ``curve(s)`` while its axis turns about y by
+    ``turn(s)`` (joint 0 runs s from 0 to 1)."""
+
+    def __init__(self, curve, turn=lambda s: np.zeros_like(s)):
+        self.curve, self.turn = curve, turn
+
+    def forward(self, joints):
+        s = np.atleast_2d(joints)[:, 0]
+        b = self.turn(s)
+        return self.curve(s), np.column_stack([np.sin(b), np.zeros_like(b), np.cos(b)])
+
+
+def bulge(height):
+    """The tip leaves the chord from (0, 0, 0) to (10, 0, 0) by ``height sin(pi s)`` in z."""
+    return lambda s: np.column_stack([10.0 * s, np.zeros_like(s), height * np.sin(np.pi * s)])
+
+
+@pytest.mark.parametrize("up", [1.0, -1.0])
+def test_the_sink_is_the_part_of_the_deviation_towards_the_surface(up):
+    """A tip that bulges 0.02 mm off the chord in z: with the surface normal +z, a bulge down
+    sinks the tool by 0.02 mm and a bulge up by nothing; the deviation is 0.02 mm either way."""
+    from csfc_core.stages.kinematic_error import motion_error
+
+    kin = TurningKinematics(bulge(0.02 * up))
+    n = np.array([[0.0, 0.0, 1.0]])
+    err, sink = motion_error(kin, *joint_segment(), samples=63, normals_a=n, normals_b=n)
+    assert err[0] == pytest.approx(0.02, rel=1e-3)
+    assert sink[0] == (0.0 if up > 0 else pytest.approx(0.02, rel=1e-3))
+    # Without normals there is no surface to sink towards.
+    assert motion_error(kin, *joint_segment(), samples=63)[1][0] == 0.0
+
+
+def test_the_sink_counts_the_axis_turning_off_the_straight_move_at_the_cutter_radius():
+    """The tip stays on the chord, the axis turns from 0 to 10 deg about y, but not uniformly:
+    ``b(s) = 10 deg s^2``. The straight move blends the end axes linearly, so at s the axis is
+    off it by ``atan``-blend angle; a rim 3 mm from the tip moves by 3 mm times that angle."""
+    from csfc_core.stages.kinematic_error import motion_error
+
+    total = np.radians(10.0)
+    kin = TurningKinematics(bulge(0.0), turn=lambda s: total * s**2)
+    n = np.array([[0.0, 0.0, 1.0]])
+    s = np.linspace(0.0, 1.0, 20001)
+    blend = np.arctan2(s * np.sin(total), (1 - s) + s * np.cos(total))  # the angle of the blended axis
+    expected = 3.0 * np.max(np.abs(total * s**2 - blend))
+    err, sink = motion_error(kin, *joint_segment(), samples=255, normals_a=n, normals_b=n, reach=3.0)
+    assert err[0] == pytest.approx(0.0, abs=1e-12)
+    assert sink[0] == pytest.approx(expected, rel=1e-3)
+    # With TCP the tip is on the chord whatever FK says; the axis part stays.
+    kin_off = TurningKinematics(bulge(-0.05), turn=lambda s: total * s**2)
+    err_tcp, sink_tcp = motion_error(kin_off, *joint_segment(), samples=255, normals_a=n, normals_b=n, reach=3.0,
+                                     tcp=True)
+    assert err_tcp[0] == 0.0 and sink_tcp[0] == pytest.approx(expected, rel=1e-3)
+
+
+@pytest.mark.parametrize("machine", ["xyzac-trt", "head-table-bc"])
+def test_refinement_holds_the_sink_within_its_share_of_the_gouge_tolerance(machine):
+    """A reorientation 55 mm from the C axis, refined with a gouge tolerance: afterwards every
+    segment, measured at 4 times the refinement's samples, sinks by at most the share of it
+    (with the 12-sample under-estimate of the kinematic error's own margin), on a table machine
+    and on a TCP machine (tip exact, axis turned by the rotary joints)."""
+    from csfc_core.stages.kinematic_error import SINK_SHARE, motion_error
+
+    kin = builtin_kinematics(machine, singular_cone=0.0)
+    path = reorientation_at_one_point()
+    orienter = FixedOrienter(path.tips[1], path.axes[1])
+    gouge = 0.005
+    refined, J, report = limit_kinematic_error(path, kin, orienter, 1.0, gouge_tolerance=gouge,
+                                               cutter=Cutter("flat", 3.0))
+    assert report["points_added"] > 0
+    cut = np.flatnonzero(refined.kinds[1:] != MoveKind.RAPID)
+    err, sink = motion_error(kin, J[cut], J[cut + 1], 48, refined.normals[cut], refined.normals[cut + 1],
+                             reach=3.0, tcp=bool(kin.machine.tcp))
+    assert report["max_sink_mm"] <= SINK_SHARE * gouge
+    assert sink.max() <= SINK_SHARE * gouge * (1 + 1.05 / 13.0**2)

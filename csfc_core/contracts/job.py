@@ -138,7 +138,8 @@ CORE_SECTIONS: dict[str, Section] = {
                         "kinematic",
                         NUMBER,
                         "Largest deviation of the real tool-tip path from the straight CL segment "
-                        "when the controller interpolates joints (default: the scallop tolerance).",
+                        "when the controller interpolates joints (default: the scallop tolerance); towards "
+                        "the surface the gouge tolerance bounds it.",
                         unit="mm",
                         gt=0,
                     ),
@@ -172,8 +173,8 @@ CORE_SECTIONS: dict[str, Section] = {
                     Option(
                         "gouge_tolerance",
                         NUMBER,
-                        "Deepest allowed penetration of the tool body into the surface in the global gouge "
-                        "check (default: scallop / 20).",
+                        "Deepest allowed penetration of the tool body into the surface: a pose may use 70 % "
+                        "of it, the machine's interpolation between blocks the other 30 % (default: scallop / 20).",
                         unit="mm",
                         gt=0,
                     ),

@@ -308,10 +308,9 @@ def _changes_and_left(a: dict[str, Any]) -> list[str]:
         "* **Verification** is dominated by the sample-pose pairs (the kd-tree search and the line-tool",
         "  intervals; the kd-tree's candidates are few more than the pairs it keeps, so the search",
         "  itself is tight). The joint-space verification machines the motion again on every sample, with more",
-        "  sub-poses than the CL path: its pieces are within 1 µm of the joint-interpolated curve, while",
-        "  it is judged with the kinematic tolerance added to its limits. Pieces chosen for that",
-        "  allowance, or a coarse-to-fine joint-space check, would cut most of its pairs; both change",
-        "  the joint-space figures.",
+        "  sub-poses than the CL path: its pieces are within 1 µm of the joint-interpolated curve, and",
+        "  it is judged by the CL path's own limits, so they cannot be coarser. A coarse-to-fine",
+        "  joint-space check would cut most of its pairs.",
         "* **Pictures**: matplotlib's import and the three PNGs.",
     ]
 

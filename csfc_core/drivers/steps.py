@@ -347,7 +347,8 @@ def refine_and_unwind(state: RunState, kin: Kinematics):
 
     def refine(path):
         return limit_kinematic_error(path, kin, state.orientation, job.kinematic_tolerance,
-                                     cutter=state.cutter.cutter, chord=job.chord_tolerance)
+                                     cutter=state.cutter.cutter, chord=job.chord_tolerance,
+                                     gouge_tolerance=job.gouge_tolerance)
 
     path, added = state.path, 0
     windup: dict[str, Any] = {"unwind_retracts": 0, "approach_points_added": 0}

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from csfc_core.stages.batches import in_chunks
-from csfc_core.stages.gouge_probe import GougeProbe
+from csfc_core.stages.gouge_probe import POSE_SHARE, GougeProbe
 from csfc_core.stages.swept_strip import tangent_frame
 
 FloatArray = NDArray[np.float64]
@@ -74,7 +74,7 @@ class GougeFreeLead:
         if len(todo):
             probe = GougeProbe(strip.surface, strip.cutter.cutter)
             (lead,) = in_chunks(
-                lambda uu, vv: (needed_lead(strip, probe, uu, vv, tolerance),),
+                lambda uu, vv: (needed_lead(strip, probe, uu, vv, POSE_SHARE * tolerance),),
                 len(todo), CHUNK, U.ravel()[todo], V.ravel()[todo],
                 threads=bool(getattr(strip.surface, "thread_safe", True)),
             )

@@ -25,6 +25,13 @@ FloatArray = NDArray[np.float64]
 POSE_CHUNK = 2048
 #: Gauss-Newton steps of a foot point from its tangent-plane start.
 FOOT_ITERATIONS = 3
+#: A pose is taken as gouge-free when the probe finds it within this share of the gouge
+#: tolerance. The rest is kept for what the probe does not see and the verification does: the
+#: tool between its sampled points and between two poses (Example 1's iso-parametric CSFC,
+#: re-tilted to the full tolerance, was measured 5.29 um deep against 5 um), and the machine's
+#: joint interpolation, which the kinematics stage bounds to a share of its own
+#: (:data:`csfc_core.stages.kinematic_error.SINK_SHARE`): the two shares add up to at most 1.
+POSE_SHARE = 0.7
 
 
 def _unit(v: FloatArray) -> FloatArray:

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from csfc_core.contracts.interfaces import Kinematics
 from csfc_core.contracts.model import MoveKind, Toolpath
-from csfc_core.stages.kinematic_error import chord_distance
+from csfc_core.stages.kinematic_error import chord_distance, off_great_circle
 
 FloatArray = NDArray[np.float64]
 
@@ -74,14 +74,7 @@ def _off_chord(kin, a, b, t, tcp, ends):
     (pa, ka), (pb, kb) = ends
     p, k = _curve(kin, a, b, t, tcp)
     dist = chord_distance(p, pa, pb)
-    normal = np.cross(ka, kb)
-    size = np.linalg.norm(normal, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        normal = np.where(size[:, None] > 1e-12, normal / size[:, None], 0.0)
-    # Angle of k from the plane of the great circle; where the end axes coincide, from that axis.
-    off_plane = np.abs(np.arcsin(np.clip(np.einsum("isj,ij->is", k, normal), -1.0, 1.0)))
-    same = np.arccos(np.clip(np.einsum("isj,ij->is", k, ka), -1.0, 1.0))
-    angle = np.where(size[:, None] > 1e-12, off_plane, same)
+    angle = off_great_circle(k, ka, kb)
     return dist, angle
 
 

@@ -45,32 +45,91 @@ def kinematic_error(kin: Kinematics, joints_a: FloatArray, joints_b: FloatArray,
         Interior samples per segment; the sagitta of a smooth arc is found to
         about ``(1 / (samples + 1))^2`` relative accuracy.
     """
+    return motion_error(kin, joints_a, joints_b, samples)[0]
+
+
+def motion_error(
+    kin: Kinematics, joints_a: FloatArray, joints_b: FloatArray, samples: int = 16,
+    normals_a: FloatArray | None = None, normals_b: FloatArray | None = None, reach: float = 0.0, tcp: bool = False,
+) -> tuple[FloatArray, FloatArray]:
+    """Per segment, the kinematic error (:func:`kinematic_error`) and how far the joint-interpolated
+    tool may sink below the straight CL move towards the surface (mm).
+
+    The sink at ``t`` is the tip's offset from its nearest chord point along
+    ``-n`` (``n`` the blend of the end normals ``normals_a``, ``normals_b`` at
+    that point; where they are not finite, the tool axis at that end: a move
+    in the air sinks towards where the tool points), plus ``reach`` times the
+    angle of the tool axis from the straight move's axis there (the end axes
+    blended linearly, as the verifier sweeps a move): a tool point ``reach``
+    from the tip (a flat end's rim) turned by that angle moves by up to that
+    much. Without normals the sink is 0.
+
+    With ``tcp`` the controller moves the tip on the straight segment itself
+    (the error is 0) while the rotary axes still turn linearly: only the
+    axis's part of the sink remains.
+    """
     ja = np.atleast_2d(np.asarray(joints_a, dtype=float))
     jb = np.atleast_2d(np.asarray(joints_b, dtype=float))
     if ja.shape != jb.shape:
         raise ValueError(f"joints_a and joints_b differ in shape: {ja.shape} and {jb.shape}")
     t = np.arange(1, samples + 1) / (samples + 1)
-    out = np.empty(len(ja))
+    dist = np.empty(len(ja))
+    sink = np.zeros(len(ja))
     chunk = max(1, 200_000 // max(samples, 1))  # bounds the temporary (chunk * samples, 5) arrays
     for s in range(0, len(ja), chunk):
         a, b = ja[s : s + chunk], jb[s : s + chunk]
-        pa, _ = kin.forward(a)
-        pb, _ = kin.forward(b)
+        pa, ka = kin.forward(a)
+        pb, kb = kin.forward(b)
         J = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
-        p, _ = kin.forward(J.reshape(-1, 5))
-        p = p.reshape(len(a), samples, 3)
-        out[s : s + chunk] = chord_distance(p, pa, pb).max(axis=1)
-    return out
+        p, k = kin.forward(J.reshape(-1, 5))
+        p, k = p.reshape(len(a), samples, 3), k.reshape(len(a), samples, 3)
+        if tcp:
+            p = pa[:, None, :] + t[None, :, None] * (pb - pa)[:, None, :]
+        offset, u = chord_projection(p, pa, pb)
+        dist[s : s + chunk] = np.linalg.norm(offset, axis=-1).max(axis=1)
+        if normals_a is None or normals_b is None:
+            continue
+        na = np.where(np.isfinite(normals_a[s : s + chunk]), normals_a[s : s + chunk], ka)
+        nb = np.where(np.isfinite(normals_b[s : s + chunk]), normals_b[s : s + chunk], kb)
+        n = _unit(na[:, None, :] + u[..., None] * (nb - na)[:, None, :])
+        down = np.maximum(0.0, -np.einsum("isj,isj->is", offset, n))
+        # The straight move's axis where its tip is nearest: the end axes blended as the verifier does.
+        planned = _unit(ka[:, None, :] + u[..., None] * (kb - ka)[:, None, :])
+        turned = np.arccos(np.clip(np.einsum("isj,isj->is", k, planned), -1.0, 1.0))
+        sink[s : s + chunk] = (down + reach * turned).max(axis=1)
+    return dist, sink
+
+
+def off_great_circle(k: FloatArray, ka: FloatArray, kb: FloatArray) -> FloatArray:
+    """Angle (M, S) of axes ``k`` (M, S, 3) from the great circle through ``ka``, ``kb`` (M, 3)
+    (from ``ka`` where the two coincide)."""
+    normal = np.cross(ka, kb)
+    size = np.linalg.norm(normal, axis=1)
+    normal = normal / np.where(size > 1e-12, size, 1.0)[:, None]
+    off_plane = np.abs(np.arcsin(np.clip(np.einsum("isj,ij->is", k, normal), -1.0, 1.0)))
+    same = np.arccos(np.clip(np.einsum("isj,ij->is", k, ka), -1.0, 1.0))
+    return np.where(size[:, None] > 1e-12, off_plane, same)
 
 
 def chord_distance(p: FloatArray, pa: FloatArray, pb: FloatArray) -> FloatArray:
     """Distance (M, S) of points ``p`` (M, S, 3) from the straight segments ``pa pb`` (M, 3)."""
+    return np.linalg.norm(chord_offset(p, pa, pb), axis=-1)
+
+
+def chord_offset(p: FloatArray, pa: FloatArray, pb: FloatArray) -> FloatArray:
+    """Offset (M, S, 3) of points ``p`` (M, S, 3) from their nearest points on the segments ``pa pb`` (M, 3)."""
+    return chord_projection(p, pa, pb)[0]
+
+
+def chord_projection(p: FloatArray, pa: FloatArray, pb: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Offsets (M, S, 3) of points ``p`` (M, S, 3) from their nearest points on the segments
+    ``pa pb`` (M, 3), and the parameters (M, S) of those points (0 at ``pa``, 1 at ``pb``)."""
     seg = pb - pa
     L2 = np.einsum("ij,ij->i", seg, seg)
     rel = p - pa[:, None, :]
     u = np.einsum("isj,ij->is", rel, seg) / np.where(L2 > 0, L2, 1.0)[:, None]
     u = np.clip(np.where(L2[:, None] > 0, u, 0.0), 0.0, 1.0)
-    return np.linalg.norm(rel - u[..., None] * seg[:, None, :], axis=-1)
+    return rel - u[..., None] * seg[:, None, :], u
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -231,14 +290,25 @@ def _primary_sense(kin: Kinematics, direction: FloatArray) -> float:
 REFINE_SHARE = 0.95
 
 
+#: Refinement aims at this share of the gouge tolerance for how far the joint-interpolated tool may
+#: sink towards the surface (:func:`motion_error`): the poses themselves may gouge up to the
+#: tolerance at their heels (the orientation's re-tilt stops there), and the motion the machine
+#: executes is judged against the same tolerance (:mod:`csfc_core.stages.verdict`).
+SINK_SHARE = 0.3
+
+
 def limit_kinematic_error(
     path: Toolpath, kin: Kinematics, orienter: OrientationPolicy, tolerance: float, *, max_levels: int = 12,
-    samples: int = 12, cutter: Cutter | None = None, chord: float | None = None,
+    samples: int = 12, cutter: Cutter | None = None, chord: float | None = None, gouge_tolerance: float | None = None,
 ) -> tuple[Toolpath, FloatArray, dict[str, Any]]:
-    """Insert points until joint interpolation stays within ``tolerance`` (mm).
+    """Insert points until joint interpolation stays within ``tolerance`` (mm) of the straight
+    CL moves and, with ``gouge_tolerance``, sinks towards the surface by no more than
+    :data:`SINK_SHARE` of it (:func:`motion_error`, the cutter's radius as the reach of its axis).
 
     Returns the refined path, its joints and a report. Machines with TCP
-    control interpolate in part coordinates, so nothing is inserted for them.
+    control interpolate the tip in part coordinates: for them only the tool
+    axis's turn between the poses can sink the tool, and points are inserted
+    for that alone.
     When ``max_levels`` of halving leave segments over the tolerance, the
     report names the worst (``segments_over_tolerance``, ``worst_segment``)
     and the verdict fails the run (:func:`csfc_core.stages.verdict.kinematic_reason`).
@@ -246,24 +316,32 @@ def limit_kinematic_error(
     desired = path  # the CL path as oriented: the hold starts from it at every level
     path, joints, held = solve_joints(desired, kin, cutter, chord)
     report: dict[str, Any] = {"tolerance_mm": tolerance, "tcp": bool(kin.machine.tcp), "points_added": 0}
-    if kin.machine.tcp:
+    if gouge_tolerance is not None:
+        report["sink_limit_mm"] = SINK_SHARE * gouge_tolerance
+    tcp = bool(kin.machine.tcp)
+    if tcp and gouge_tolerance is None:  # the tip is interpolated in part coordinates: nothing to refine
         report.update(max_error_mm=0.0, segments_over_tolerance=0, levels=0,
                       **_held_report(singular_cone(kin, cutter, chord), held, desired.axes, path))
         return path, joints, report
+    reach = 0.0 if cutter is None else float(cutter.radius)
+    sink_limit = np.inf if gouge_tolerance is None else SINK_SHARE * gouge_tolerance
     added = 0
     levels = 0
     while True:
-        cutting = path.kinds[1:] != MoveKind.RAPID
-        err = np.zeros(len(path) - 1)
-        err[cutting] = kinematic_error(kin, joints[:-1][cutting], joints[1:][cutting], samples)
-        bad = np.flatnonzero(err > REFINE_SHARE * tolerance)
+        cutting = np.flatnonzero(path.kinds[1:] != MoveKind.RAPID)
+        err, sink = np.zeros(len(path) - 1), np.zeros(len(path) - 1)
+        normals = (path.normals[cutting], path.normals[cutting + 1]) if gouge_tolerance is not None else (None, None)
+        err[cutting], sink[cutting] = motion_error(kin, joints[cutting], joints[cutting + 1], samples, *normals,
+                                                  reach=reach, tcp=tcp)
+        bad = np.flatnonzero((err > REFINE_SHARE * tolerance) | (sink > sink_limit))
         if len(bad) == 0 or levels >= max_levels:
             break
         desired = _insert_after(desired, bad, _midpoints(desired, bad, orienter))
         path, joints, held = solve_joints(desired, kin, cutter, chord)
         added += len(bad)
         levels += 1
-    bad = bad[err[bad] > tolerance]  # within the tolerance, short of the target: still a pass
+    # Within the tolerances, short of the targets: still a pass.
+    bad = bad[(err[bad] > tolerance) | (sink[bad] > (np.inf if gouge_tolerance is None else gouge_tolerance))]
     report.update(
         points_added=added,
         levels=levels,
@@ -271,11 +349,14 @@ def limit_kinematic_error(
         segments_over_tolerance=int(len(bad)),
         **_held_report(singular_cone(kin, cutter, chord), held, desired.axes, path),
     )
+    if gouge_tolerance is not None:
+        report["max_sink_mm"] = float(sink.max(initial=0.0))
     if len(bad):
-        worst = int(bad[np.argmax(err[bad])])
+        worst = int(bad[np.argmax(np.maximum(err[bad] - tolerance, sink[bad] - sink_limit))])
         report["worst_segment"] = {
             "index": worst,
             "error_mm": float(err[worst]),
+            "sink_mm": float(sink[worst]),
             "uv": [float(x) for x in path.uv[worst]],
             "tip_mm": [float(x) for x in path.tips[worst]],
         }

@@ -15,8 +15,9 @@ its verification finds any of:
 * a hole machined (holes are keep-out: no pose may finish their surface);
 * in the joint-space verification of the program (:mod:`csfc_core.stages.joint_space`): a
   deviation of the joint-interpolated motion from the straight CL moves over the kinematic
-  tolerance (1 % slack), and the same scallop, uncut, gouge, rapid and hole checks on the
-  executed motion, with the kinematic tolerance added to the scallop and gouge limits.
+  tolerance (1 % slack), and the same scallop, uncut, gouge, rapid and hole checks, with the
+  same limits, on the executed motion: the surface the machine leaves is what must be within
+  the tolerances.
 
 A run that skipped verification is ``unverified``. ``csfc run`` still writes
 every file on a fail, prints one ``error: out of tolerance: ...`` line and
@@ -98,14 +99,11 @@ def judge_program(joint_space: Mapping[str, Any], *, scallop: float, gouge_limit
 
 
 def _judge_joint(joint_space: Mapping[str, Any], *, scallop: float, gouge_limit: float) -> dict[str, Any]:
-    """The executed motion judged with the kinematic tolerance added to the scallop and gouge limits:
-    the joints may leave the straight CL move by that much (``[tolerance] kinematic``), towards the
-    surface or across the feed, so the motion may cut that much deeper or leave that much more."""
-    allowance = float(joint_space["deviation_limit_mm"])
-    machined = dict(joint_space["verification"])
-    limit = float(machined.get("scallop_limit_mm", (1.0 + DEFAULT_SLACK) * scallop))
-    machined["scallop_limit_mm"] = limit + allowance
-    return _judge(machined, scallop=scallop, gouge_limit=gouge_limit + allowance, allowance=" + kinematic tolerance")
+    """The executed motion judged by the same limits as the CL path: the surface the machine leaves
+    is what must be within the tolerances. (The kinematics stage refines the moves until they
+    leave the straight CL moves by less than the kinematic tolerance and sink towards the surface
+    by a share of the gouge tolerance, :mod:`csfc_core.stages.kinematic_error`.)"""
+    return _judge(joint_space["verification"], scallop=scallop, gouge_limit=gouge_limit)
 
 
 def joint_reasons(joint_space: Mapping[str, Any]) -> list[str]:
@@ -122,7 +120,6 @@ def joint_reasons(joint_space: Mapping[str, Any]) -> list[str]:
 
 def _judge(
     verification: Mapping[str, Any], *, scallop: float, gouge_limit: float, kinematics: Mapping[str, Any] | None = None,
-    allowance: str = "",
 ) -> dict[str, Any]:
     judged = verification.get("judged", verification)
     limit = float(verification.get("scallop_limit_mm", (1.0 + DEFAULT_SLACK) * scallop))
@@ -140,13 +137,13 @@ def _judge(
     if measured["max_scallop_mm"] > limit:
         reasons.append(
             f"max scallop {measured['max_scallop_mm']:.4g} mm over the limit {limit:.4g} mm "
-            f"(tolerance {scallop:g} mm + sampling slack{allowance})"
+            f"(tolerance {scallop:g} mm + sampling slack)"
         )
     if measured["uncut_samples"]:
         share = float(judged.get("uncut_fraction", 0.0))
         reasons.append(f"{measured['uncut_samples']} samples uncut ({100 * share:.2f} % of the judged area)")
     if measured["max_gouge_mm"] > gouge_limit:
-        reasons.append(f"gouge {measured['max_gouge_mm']:.4g} mm deeper than the chord tolerance{allowance} {gouge_limit:g} mm")
+        reasons.append(f"gouge {measured['max_gouge_mm']:.4g} mm deeper than the chord tolerance {gouge_limit:g} mm")
     if measured["rapids_through_part"]:
         reasons.append(f"{measured['rapids_through_part']} rapid moves through the part")
     if measured["holes_machined_samples"]:

@@ -32,7 +32,7 @@ from csfc_core.contracts.interfaces import CutterModel, OrientationPolicy, Orien
 from csfc_core.contracts.model import Cutter, MoveKind, Poses, Toolpath
 from csfc_core.contracts.region import Region
 from csfc_core.contracts.schema import BOOLEAN, NUMBER, Option, Schema
-from csfc_core.stages.gouge_probe import GougeProbe
+from csfc_core.stages.gouge_probe import POSE_SHARE, GougeProbe
 
 FloatArray = NDArray[np.float64]
 
@@ -141,7 +141,8 @@ class Orienter:
         if self._probe is None or len(uv) == 0:
             return out
         opts = self.options
-        bad = np.flatnonzero(self.gouge_depth(out.tips, out.axes) > opts.gouge_tolerance_mm)
+        clear = POSE_SHARE * opts.gouge_tolerance_mm
+        bad = np.flatnonzero(self.gouge_depth(out.tips, out.axes) > clear)
         self.retilted += len(bad)
         extra = np.zeros(len(uv))
         step, limit = np.radians(opts.retilt_step_deg), np.radians(opts.max_lead_deg)
@@ -158,7 +159,7 @@ class Orienter:
                 )
             extra[bad] += step
             out.assign(bad, self._raw_pose(uv[bad], feed[bad], extra_lead=extra[bad]))
-            bad = bad[self.gouge_depth(out.tips[bad], out.axes[bad]) > opts.gouge_tolerance_mm]
+            bad = bad[self.gouge_depth(out.tips[bad], out.axes[bad]) > clear]
         return out
 
     def gouge_depth(self, tips: FloatArray, axes: FloatArray) -> FloatArray:
@@ -234,11 +235,12 @@ def _planned_lead(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_]) -> 
 
 #: A change of feed direction larger than this is a turn of the path, taken on the spot.
 PIVOT_TURN_DEG = 20.0
-#: A segment is split where its halfway pose gouges deeper than this share of the tolerance: the
-#: deepest point between two poses need not be halfway, nor on a sampled point of the tool (the
-#: pocket example: 2.0 um at the CC chord, 2.50 um halfway, 2.55 um at the deepest), as the
-#: chord densification keeps a margin for the points it does not sample.
-MID_SHARE = 0.9
+#: A segment is split where its halfway pose gouges deeper than this share of the tolerance, the
+#: share a pose may use (:data:`~csfc_core.stages.gouge_probe.POSE_SHARE`): the deepest point
+#: between two poses need not be halfway, nor on a sampled point of the tool (the pocket example:
+#: 2.0 um at the CC chord, 2.50 um halfway, 2.55 um at the deepest), and the probe's share keeps
+#: the margin for the points it does not sample.
+MID_SHARE = POSE_SHARE
 #: Largest change of feed direction between consecutive poses of a turn on the spot. The tool
 #: arrives at the corner with the feed it came with (its strip ends there, not a tool radius
 #: before) and turns about the contact point; between two poses the tip moves on the chord, which
