@@ -193,7 +193,10 @@ class Toolpath:
         """Cutting and rapid length (mm), turns, turn-angle histogram, retracts.
 
         A turn is a change of direction larger than ``turn_threshold_deg``
-        between consecutive feed segments.
+        between consecutive feed segments. ``turn_length_mm`` is the feed
+        length travelled while the CC point stays put: the tool turning about
+        its contact point at a corner of the path (0 for a CC path), and
+        ``turn_share`` its share of the cutting length.
         """
         P = self.tips if self.tips is not None else self.points
         seg = np.diff(P, axis=0)
@@ -208,11 +211,15 @@ class Toolpath:
             cosang = np.einsum("ij,ij->i", a[both], b[both]) / (length[:-1][both] * length[1:][both])
             angles = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
         hist, edges = np.histogram(angles, bins=np.arange(0.0, 181.0, 15.0))
+        with np.errstate(invalid="ignore"):
+            stays = np.linalg.norm(np.diff(self.points, axis=0), axis=1) <= 1e-9
         return {
             "points": int(len(P)),
             "cutting_length_mm": float(length[cutting].sum()),
             "rapid_length_mm": float(length[rapid].sum()),
             "other_length_mm": float(length[~cutting & ~rapid].sum()),
+            "turn_length_mm": float(length[cutting & stays].sum()),
+            "turn_share": float(length[cutting & stays].sum() / length[cutting].sum()) if cutting.any() else 0.0,
             "turns": int(np.count_nonzero(angles > turn_threshold_deg)),
             "turn_histogram_deg": {"edges": edges.tolist(), "counts": hist.tolist()},
             "retracts": int(np.count_nonzero(self.kinds == MoveKind.RETRACT)),

@@ -59,6 +59,7 @@ COLUMNS = [
     ("path_length_mm", "CC path length (mm)"),
     ("ratio_to_bound", "length / bound"),
     ("cl_feed_length_mm", "CL feed length (mm)"),
+    ("turn_share", "turn share of CL length"),
     ("machining_time_s", "machining time (s)"),
     ("max_scallop_mm", "max scallop (mm)"),
     ("p99_scallop_mm", "p99 scallop (mm)"),
@@ -205,6 +206,7 @@ def row_metrics(report: Mapping[str, Any]) -> dict[str, Any]:
     row: dict[str, Any] = {
         "path_length_mm": path.get("cutting_length_mm", 0.0) + path.get("other_length_mm", 0.0),
         "cl_feed_length_mm": report.get("cl_path", {}).get("cutting_length_mm"),
+        "turn_share": report.get("cl_path", {}).get("turn_share"),
         "cutting_length_mm": path.get("cutting_length_mm"),
         "rapid_length_mm": path.get("rapid_length_mm"),
         "turns": path.get("turns"),

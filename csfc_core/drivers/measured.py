@@ -47,7 +47,7 @@ PAPER_CELLS = (
 )
 #: Figures of a cell kept in the artefact (the same keys as compare.json's rows).
 CELL_KEYS = ("grid", "strategy", "folder", "status", "path_length_mm", "ratio_to_bound", "paper_mm", "ratio_to_paper",
-             "cl_feed_length_mm", "machining_time_s", "max_scallop_mm", "p99_scallop_mm", "max_gouge_mm",
+             "cl_feed_length_mm", "turn_share", "machining_time_s", "max_scallop_mm", "p99_scallop_mm", "max_gouge_mm",
              "uncut_fraction", "grid_nodes", "turns", "retracts")
 
 
@@ -156,13 +156,14 @@ def _paper_table(a: dict[str, Any]) -> list[str]:
 
 
 def _all_table(a: dict[str, Any]) -> list[str]:
-    lines = ["| cell | verdict | CC length (mm) | CL feed length (mm) | machining time (min) | max / p99 scallop (mm) "
-             "| max gouge (mm) | run time (s) |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| cell | verdict | CC length (mm) | CL feed length (mm) | turns in CL (%) | machining time (min) "
+             "| max / p99 scallop (mm) | max gouge (mm) | run time (s) |", "|---|---|---|---|---|---|---|---|---|"]
     for c in a["cells"]:
         t = c.get("machining_time_s")
         run = a["times"]["cells_s"].get(c["folder"])
+        share = c.get("turn_share")
         lines.append(f"| {c['folder']} | {_verdict(c)} | {_n(c['path_length_mm'])} | {_n(c['cl_feed_length_mm'])} "
-                     f"| {_n(None if t is None else t / 60, 1)} | {_n(c['max_scallop_mm'], 3)} / "
+                     f"| {_n(None if share is None else 100 * share, 1)} | {_n(None if t is None else t / 60, 1)} | {_n(c['max_scallop_mm'], 3)} / "
                      f"{_n(c['p99_scallop_mm'], 3)} | {_n(c['max_gouge_mm'], 4)} | {_n(run, 0)} |")
     return lines
 
