@@ -247,3 +247,19 @@ def test_refinement_holds_the_sink_within_its_share_of_the_gouge_tolerance(machi
                              reach=3.0, tcp=bool(kin.machine.tcp))
     assert report["max_sink_mm"] <= SINK_SHARE * gouge
     assert sink.max() <= SINK_SHARE * gouge * (1 + 1.05 / 13.0**2)
+
+
+def test_a_sink_that_refinement_cannot_bring_within_the_gouge_tolerance_fails_naming_it():
+    """On the TCP machine only the axis's turn sinks the tool: with two levels of halving it stays
+    over a 1 um gouge tolerance, and the reason says it is the sink, how deep and where."""
+    kin = builtin_kinematics("head-table-bc", singular_cone=0.0)
+    path = reorientation_at_one_point()
+    orienter = FixedOrienter(path.tips[1], path.axes[1])
+    _, _, report = limit_kinematic_error(path, kin, orienter, 1.0, max_levels=2, gouge_tolerance=0.001,
+                                         cutter=Cutter("flat", 3.0))
+    assert report["segments_over_tolerance"] > 0 and report["max_sink_mm"] > 0.001
+    reason = kinematic_reason(report)
+    sink = report["worst_segment"]["sink_mm"]
+    assert reason.startswith(f"kinematic error: the joint-interpolated tool sinks {sink:.4g} mm towards the surface, "
+                             "over the gouge tolerance 0.001 mm, at point ")
+    assert "u=0.25, v=0" in reason and "after 2 levels" in reason

@@ -317,7 +317,7 @@ def limit_kinematic_error(
     path, joints, held = solve_joints(desired, kin, cutter, chord)
     report: dict[str, Any] = {"tolerance_mm": tolerance, "tcp": bool(kin.machine.tcp), "points_added": 0}
     if gouge_tolerance is not None:
-        report["sink_limit_mm"] = SINK_SHARE * gouge_tolerance
+        report.update(gouge_tolerance_mm=gouge_tolerance, sink_limit_mm=SINK_SHARE * gouge_tolerance)
     tcp = bool(kin.machine.tcp)
     if tcp and gouge_tolerance is None:  # the tip is interpolated in part coordinates: nothing to refine
         report.update(max_error_mm=0.0, segments_over_tolerance=0, levels=0,

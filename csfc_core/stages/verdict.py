@@ -52,6 +52,14 @@ def kinematic_reason(kinematics: Mapping[str, Any] | None) -> str | None:
         where += f" (u={uv[0]:.4g}, v={uv[1]:.4g})"
     elif worst.get("tip_mm") is not None:
         where += " (tip at " + ", ".join(f"{x:.3f}" for x in worst["tip_mm"]) + " mm)"
+    gouge = kinematics.get("gouge_tolerance_mm")
+    if gouge is not None and float(worst.get("sink_mm", 0.0)) > float(gouge) and (
+            float(worst.get("error_mm", 0.0)) <= float(kinematics["tolerance_mm"])):
+        return (
+            f"kinematic error: the joint-interpolated tool sinks {float(worst['sink_mm']):.4g} mm towards the surface, "
+            f"over the gouge tolerance {float(gouge):g} mm, at {where}: {kinematics['segments_over_tolerance']} "
+            f"segments left after {kinematics.get('levels', 0)} levels of refinement"
+        )
     return (
         f"kinematic error {float(worst.get('error_mm', kinematics.get('max_error_mm', 0.0))):.4g} mm over the "
         f"tolerance {float(kinematics['tolerance_mm']):g} mm at {where}: {kinematics['segments_over_tolerance']} "
