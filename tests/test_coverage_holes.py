@@ -75,13 +75,6 @@ def _check(result, report):
     assert report["path"]["contour_passes"] >= 1
 
 
-SPIRAL_CORNERS = pytest.mark.xfail(
-    strict=True,
-    reason="the spiral's ring corners leave a few uncut samples with a flat end on this plate, "
-    "where a ring falls inside the island's zone and is dropped, beyond what the contour passes reach (issue 12, open)",
-)
-
-
 @pytest.mark.parametrize("cutter", ["flat", "ball"])
 @pytest.mark.parametrize("island", ["round", "sharp"])
 @pytest.mark.parametrize("strategy", ["zigzag", "csfc", "hilbert", "adaptive-sfc"])
@@ -89,9 +82,12 @@ def test_every_strategy_finishes_up_to_the_island(tmp_path, cli, island, cutter,
     _check(*_run(tmp_path, cli, island, cutter, strategy))
 
 
-@pytest.mark.parametrize("cutter", [pytest.param("flat", marks=SPIRAL_CORNERS), "ball"])
+@pytest.mark.parametrize("cutter", ["flat", "ball"])
 def test_spiral_finishes_up_to_the_island(tmp_path, cli, cutter):
-    _check(*_run(tmp_path, cli, "round", cutter, "spiral"))
+    """On this coarse grid the spiral's inner ring falls inside the island's band; the rest
+    passes finish the patches it leaves between the band and the plate's edge passes."""
+    result, report = _run(tmp_path, cli, "round", cutter, "spiral")
+    _check(result, report)
 
 
 def test_a_flat_end_keeps_its_footprint_reach_off_the_island(tmp_path, cli):

@@ -41,6 +41,7 @@ from csfc_core.contracts.model import Grid, MoveKind, Toolpath
 from csfc_core.contracts.schema import Schema
 
 from .boundary_passes import boundary_plan, finish_boundaries
+from .rest_passes import finish_rest
 from .densify import densify_uv
 from .spurs import add_spurs
 from .linking import air_points, safe_z
@@ -377,6 +378,10 @@ def assemble(
     finished, boundary_info = finish_boundaries(request, [(c.uv, c.cells) for c in chains], plan)
     nodes = active_nodes(request.grid.active)
     spurred, spurs = add_spurs(request, finished, nodes, *((None, None) if plan is None else (plan.zone, plan.keep_out)))
+    if plan is not None:
+        rest = finish_rest(request, [uv for uv, _ in spurred], plan)
+        spurred = list(spurred) + rest
+        boundary_info["rest_passes"] = len(rest)
     chains = [Chain(uv=uv, cells=cells) for uv, cells in spurred]
     dense_uv, dense_cells, added = _densify_chains(request, chains)
     sizes = np.array([len(u) for u in dense_uv])
