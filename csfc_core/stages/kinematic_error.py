@@ -5,7 +5,9 @@ between two blocks, so the tool tip follows ``FK(J(t))`` instead of the
 straight segment between the CL points. Where that deviation exceeds
 ``tolerance.kinematic``, the segment gets a new CC point at its parametric
 midpoint (on the surface, with its own orientation), recursively, until
-every segment is within tolerance or the level budget ends - then the report
+every segment is within tolerance (and, given the gouge tolerance, sinks
+towards the surface by no more than :data:`SINK_SHARE` of it, :func:`motion_error`)
+or the level budget ends - then the report
 names the worst segment and the verdict fails the run (exit 3, ``kinematic
 error ... mm over the tolerance``): never silently. Near the machine's
 singular direction the primary axis is held first (:func:`solve_joints`).
@@ -113,12 +115,7 @@ def off_great_circle(k: FloatArray, ka: FloatArray, kb: FloatArray) -> FloatArra
 
 def chord_distance(p: FloatArray, pa: FloatArray, pb: FloatArray) -> FloatArray:
     """Distance (M, S) of points ``p`` (M, S, 3) from the straight segments ``pa pb`` (M, 3)."""
-    return np.linalg.norm(chord_offset(p, pa, pb), axis=-1)
-
-
-def chord_offset(p: FloatArray, pa: FloatArray, pb: FloatArray) -> FloatArray:
-    """Offset (M, S, 3) of points ``p`` (M, S, 3) from their nearest points on the segments ``pa pb`` (M, 3)."""
-    return chord_projection(p, pa, pb)[0]
+    return np.linalg.norm(chord_projection(p, pa, pb)[0], axis=-1)
 
 
 def chord_projection(p: FloatArray, pa: FloatArray, pb: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -291,9 +288,11 @@ REFINE_SHARE = 0.95
 
 
 #: Refinement aims at this share of the gouge tolerance for how far the joint-interpolated tool may
-#: sink towards the surface (:func:`motion_error`): the poses themselves may gouge up to the
-#: tolerance at their heels (the orientation's re-tilt stops there), and the motion the machine
-#: executes is judged against the same tolerance (:mod:`csfc_core.stages.verdict`).
+#: sink towards the surface (:func:`motion_error`): the poses themselves may gouge up to the rest,
+#: :data:`csfc_core.stages.gouge_probe.POSE_SHARE` of it (the orientation's re-tilt stops there),
+#: and the motion the machine executes is judged against the whole tolerance
+#: (:mod:`csfc_core.stages.verdict`). Example 1 (harmonic CSFC, ``xyzac-trt``): 14,479 points
+#: inserted at 0.3, 18,928 at 0.2, against 1,801 for the distance alone.
 SINK_SHARE = 0.3
 
 
