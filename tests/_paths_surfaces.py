@@ -70,6 +70,10 @@ class FakeStrip:
     def width(self, u, v, feed):
         return self._width(np.asarray(u, float), np.asarray(v, float))
 
+    def halfwidths(self, u, v, feed):
+        half = 0.5 * self._width(np.asarray(u, float), np.asarray(v, float))
+        return half, half
+
     def width_uv(self, u, v, du, dv):
         return self._width(np.asarray(u, float), np.asarray(v, float))
 

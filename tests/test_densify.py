@@ -62,7 +62,7 @@ def test_a_quarter_of_the_tolerance_needs_about_twice_the_points():
     assert 1.4 < n2 / n1 < 2.8
 
 
-@pytest.mark.parametrize("name", ["csfc", "adaptive-sfc", "zigzag", "spiral", "hilbert"])
+@pytest.mark.parametrize("name", ["csfc", "adaptive-sfc", "zigzag", "spiral", "hilbert", "iso-scallop"])
 def test_every_strategy_densifies_its_feed_moves(name):
     s = Example1()
     g = Grid.uniform((0, 1), (0, 1), (21, 17))

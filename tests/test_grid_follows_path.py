@@ -36,6 +36,7 @@ def with_path(strategy: str, grid_direction: str | None = None, path_direction: 
 @pytest.mark.parametrize("strategy, path_direction, expected", [
     ("zigzag", None, "v"), ("zigzag", "u", "u"), ("zigzag", "v", "v"),
     ("csfc", None, "both"), ("hilbert", None, "both"), ("adaptive-sfc", None, "both"), ("spiral", None, "both"),
+    ("iso-scallop", None, "v"), ("iso-scallop", "u", "u"),
 ])
 def test_an_unset_grid_direction_is_the_paths(strategy, path_direction, expected):
     assert steps.grid_options(job_of(with_path(strategy, path_direction=path_direction)), REGISTRY)["direction"] == expected

@@ -18,7 +18,7 @@ from csfc_paths.zigzag import zigzag_chains
 
 NO_DENSIFY = 1e3  # chord tolerance that inserts nothing, so every CC point is a grid point
 FAST = settings(max_examples=50, deadline=None)
-STRATEGIES = ["csfc", "adaptive-sfc", "zigzag", "spiral", "hilbert"]
+STRATEGIES = ["csfc", "adaptive-sfc", "zigzag", "spiral", "hilbert", "iso-scallop"]
 
 
 def plan(name, surface, grid, options=None, strip=None, tol=NO_DENSIFY):
@@ -273,6 +273,8 @@ def test_all_strategies_are_registered_with_schemas():
         ("hilbert", {"max_depth": 99}, "path.max_depth"),
         ("spiral", {"safe_height": 0}, "path.safe_height"),
         ("adaptive-sfc", {"bta": 1.0}, "path.bta"),
+        ("iso-scallop", {"direction": "w"}, "path.direction"),
+        ("iso-scallop", {"overlap": 0.5}, "path.overlap"),
     ],
 )
 def test_bad_options_name_the_field(name, options, field):

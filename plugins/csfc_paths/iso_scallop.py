@@ -1,0 +1,614 @@
+"""The ``iso-scallop`` strategy: each track the previous one offset by the local strip width.
+
+After Lee (1998) and Feng & Li (2002). The first track follows the grid line of
+one family on the region's boundary side (``direction = "v"``: the line
+``i = 0``, which runs along v; ``"u"``: the line ``j = 0``). Every next track
+is the previous one offset across its feed, on the surface, by exactly the
+distance at which the two machining strips meet: at each point ``p`` of the
+current track the strip model gives the width on the side facing the step,
+``w_face(p)``, and the new track's point ``q`` lies ``w_face(p) + w_back(q)``
+away (``w_back`` is the new track's width on the side facing back; it is
+evaluated at a predicted ``q`` and the step taken again). The first track is
+the boundary line offset by ``w_back`` alone, so its strip edge runs on the
+boundary.
+
+The offset is measured on the surface, not in (u, v): each point walks in
+sub-steps of at most :data:`SUB_STEP_MM` along the in-surface normal of the
+track, ``n x t``, re-projected onto the tangent plane after every sub-step (a
+first-order geodesic), and each 3-D step is turned into a (u, v) step with
+the first fundamental form (:func:`~csfc_core.contracts.geometry.uv_step`).
+
+A new track is then regularised:
+
+* **folds dropped.** Where the track is concave towards the step and the
+  offset exceeds its radius of curvature, the offset points overtake one
+  another (a swallowtail). Points whose step reverses the direction of the
+  track are dropped, and any remaining loop of the polyline is cut out at
+  its self-intersection.
+* **ends carried to the region's bounds.** The new ends are prolonged along
+  their last segment to the edges of the region's bounding box (a track that
+  stopped short would leave a corner uncut), and tails beyond them are cut.
+* **resampled** every :data:`SPACING_FRACTION` of the narrowest strip on the
+  surface, and smoothed by one (1/4, 1/2, 1/4) pass.
+
+Tracks stop where the previous track's strip already reaches past the far
+edge of the region's bounding box; where the new track would lie beyond that
+edge but the previous strip does not reach it, the new track's points are
+clamped onto the edge. Each track is clipped to the region: to the zone of
+the pattern of :mod:`.boundary_passes` (off the holes' keep-out, half a strip
+inside a trimmed outer loop) less a tenth of a half strip, so that a piece
+that would run along the contour pass on the zone's edge is not cut twice.
+
+The pieces are linked boustrophedon fashion, greedily: from the end of the
+current piece the nearest free end of a piece on a neighbouring track is
+taken, joined by a feed move along the region's boundary (or straight) when
+that move stays in the region and is no longer than :data:`LINK_WIDTHS`
+strip widths; otherwise the tool retracts and goes to the nearest free end.
+:func:`~._common.assemble` then adds the contour passes round the holes and
+along a trimmed outer loop, the spurs and the air moves, as for every other
+strategy.
+
+The grid is used only for its first line, so the strategy asks for the grid
+of a zigzag along the same family (:meth:`IsoScallopStrategy.grid_direction`).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+import shapely
+import shapely.ops
+from numpy.typing import NDArray
+from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
+from scipy.spatial import cKDTree
+from shapely.geometry import LineString, Point
+
+from csfc_core.contracts.errors import InputError
+from csfc_core.contracts.geometry import uv_step
+from csfc_core.contracts.interfaces import PathRequest, PathStrategy
+from csfc_core.contracts.model import Toolpath
+from csfc_core.contracts.schema import NUMBER, STRING, Option, Schema
+
+from ._common import Chain, assemble, read_options, require_active
+from .boundary_passes import boundary_plan
+from .linking import SAFE_HEIGHT
+
+FloatArray = NDArray[np.float64]
+
+#: Length (mm) either side of a point over which a track's tangent is taken and its offset
+#: distance smoothed (a noisy feed direction would make the widths, and so the next track, noisier).
+SMOOTHING_MM = 1.5
+#: Predictor-corrector rounds of the offset distance (the far side's width is the new point's).
+CORRECTIONS = 2
+#: Longest sub-step (mm) of the walk across the feed.
+SUB_STEP_MM = 0.5
+#: Spacing of a track's CC points as a fraction of the narrowest strip along the track before it.
+SPACING_FRACTION = 0.25
+#: Bounds (mm) of that spacing.
+SPACING_MM = (0.05, 2.0)
+#: Most points on one track (the spacing grows beyond).
+MAX_TRACK_POINTS = 4000
+#: Longest feed move linking two tracks, in strip widths at its ends.
+LINK_WIDTHS = 3.0
+#: The clipping zone is the pattern's zone shrunk by this fraction of the narrowest half strip.
+ZONE_INSET = 0.1
+
+
+# ------------------------------------------------------------ surface walk
+def _unit(x: FloatArray) -> FloatArray:
+    n = np.linalg.norm(x, axis=-1, keepdims=True)
+    return x / np.where(n > 1e-300, n, 1.0)
+
+
+def _clip_domain(surface, uv: FloatArray) -> FloatArray:
+    (u0, u1), (v0, v1) = surface.domain
+    return np.column_stack([np.clip(uv[:, 0], u0, u1), np.clip(uv[:, 1], v0, v1)])
+
+
+def _tangents(surface, uv: FloatArray, reach: int = 1) -> tuple[FloatArray, FloatArray]:
+    """Unit 3-D tangents of the polyline ``uv`` (differences over ``reach`` points either side,
+    fewer at the ends) and the unit normals."""
+    d = surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+    k = np.arange(len(uv))
+    g = uv[np.minimum(k + reach, len(uv) - 1)] - uv[np.maximum(k - reach, 0)]
+    n = surface.normal(uv[:, 0], uv[:, 1])
+    t = g[:, :1] * d.Su + g[:, 1:] * d.Sv
+    t -= np.einsum("ij,ij->i", t, n)[:, None] * n
+    return _unit(t), n
+
+
+def walk(surface, uv: FloatArray, direction: FloatArray, distance: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Move each point ``distance`` mm over the surface, starting along the tangent 3-D ``direction``.
+
+    Sub-steps of at most :data:`SUB_STEP_MM`; after each one the direction is
+    projected onto the new tangent plane (transport to first order, so the
+    walk follows a geodesic). Points are kept in the surface's domain.
+    Returns the end points and the direction there.
+    """
+    uv = np.asarray(uv, float).copy()
+    e = np.asarray(direction, float).copy()
+    dist = np.nan_to_num(np.asarray(distance, float))
+    steps = max(1, int(np.ceil(float(dist.max(initial=0.0)) / SUB_STEP_MM)))
+    h = dist / steps
+    for _ in range(steps):
+        d = surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+        n = surface.normal(uv[:, 0], uv[:, 1])
+        e = _unit(e - np.einsum("ij,ij->i", e, n)[:, None] * n)
+        uv = _clip_domain(surface, uv + uv_step(d.Su, d.Sv, e * h[:, None]))
+    return uv, e
+
+
+# ------------------------------------------------------- regularising a track
+def _drop_reversals(S_old: FloatArray, S_new: FloatArray) -> np.ndarray:
+    """Indices to keep: points whose step from the last kept point goes the way the old track does."""
+    keep = [0]
+    for k in range(1, len(S_new)):
+        a = keep[-1]
+        if np.dot(S_new[k] - S_new[a], S_old[k] - S_old[a]) > 0.0:
+            keep.append(k)
+    return np.asarray(keep)
+
+
+def _cut_loops(uv: FloatArray) -> FloatArray:
+    """The polyline with every loop removed at its self-intersection (earliest first)."""
+    for _ in range(len(uv)):
+        if len(uv) < 4 or LineString(uv).is_simple:
+            return uv
+        a, b = uv[:-1], uv[1:]
+        d = b - a
+        # Segment k against segment m > k + 1: solve a_k + s d_k = a_m + t d_m.
+        den = d[:, None, 0] * d[None, :, 1] - d[:, None, 1] * d[None, :, 0]
+        r = a[None, :, :] - a[:, None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (r[..., 0] * d[None, :, 1] - r[..., 1] * d[None, :, 0]) / den
+            t = (r[..., 0] * d[:, None, 1] - r[..., 1] * d[:, None, 0]) / den
+        k_idx, m_idx = np.indices(den.shape)
+        hit = (m_idx > k_idx + 1) & (np.abs(den) > 1e-300) & (s >= 0) & (s <= 1) & (t >= 0) & (t <= 1)
+        if not hit.any():
+            return uv
+        k, m = (int(x) for x in np.argwhere(hit)[0])
+        x = a[k] + s[k, m] * d[k]
+        uv = np.vstack([uv[: k + 1], x[None], uv[m + 1 :]])
+    return uv
+
+
+def _resample(surface, uv: FloatArray, step: float) -> FloatArray:
+    """Even spacing of ``step`` mm on the surface (linear in (u, v) between the old points)."""
+    S = surface.point(uv[:, 0], uv[:, 1])
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(S, axis=0), axis=1))]
+    if s[-1] <= 0.0:
+        return uv[:1]
+    n = min(max(int(np.ceil(s[-1] / step)), 1), MAX_TRACK_POINTS - 1)
+    t = np.linspace(0.0, s[-1], n + 1)
+    return np.column_stack([np.interp(t, s, uv[:, 0]), np.interp(t, s, uv[:, 1])])
+
+
+def safe_smooth(d: FloatArray, k: int) -> FloatArray:
+    """``d`` smoothed over ``2k + 1`` points and nowhere larger than it: the moving average of the
+    moving minimum (each averaged minimum spans the point itself, so none exceeds ``d`` there)."""
+    if k < 1 or len(d) < 2:
+        return d
+    low = minimum_filter1d(d, 2 * k + 1, mode="nearest")
+    return uniform_filter1d(low, 2 * k + 1, mode="nearest")
+
+
+def _smooth(uv: FloatArray, k: int = 1) -> FloatArray:
+    """Moving average over ``2k + 1`` points (fewer near the ends); the ends stay."""
+    if len(uv) < 3 or k < 1:
+        return uv
+    k = min(k, (len(uv) - 1) // 2)
+    c = np.vstack([np.zeros((1, 2)), np.cumsum(uv, axis=0)])
+    i = np.arange(len(uv))
+    r = np.minimum(np.minimum(i, len(uv) - 1 - i), k)  # symmetric window, narrower at the ends
+    out = (c[i + r + 1] - c[i - r]) / (2 * r + 1)[:, None]
+    return out
+
+
+def _held_to(surface, uv: FloatArray, prev_S: FloatArray, allowed: FloatArray) -> FloatArray:
+    """Points of a smoothed track pulled back towards the previous track (points ``prev_S``, 3-D)
+    wherever they went farther from it than ``allowed`` there (chord distances)."""
+    S = surface.point(uv[:, 0], uv[:, 1])
+    dist, idx = cKDTree(prev_S).query(S)
+    too_far = dist > allowed[idx]
+    if not too_far.any():
+        return uv
+    d = surface.derivatives(uv[too_far, 0], uv[too_far, 1], order=1)
+    back = (prev_S[idx[too_far]] - S[too_far]) * (1.0 - allowed[idx[too_far]] / dist[too_far])[:, None]
+    out = uv.copy()
+    out[too_far] += uv_step(d.Su, d.Sv, back)
+    return out
+
+
+def _to_box_ends(surface, uv: FloatArray, along: int, lo: FloatArray, hi: FloatArray, reach_mm: float) -> FloatArray:
+    """The track's ends on the box's two edges across the along-track parameter (index ``along``).
+
+    Tails beyond (or on) those edges are cut where they cross them; an end short of its edge is
+    prolonged along its last segment to the edge, by at most ``reach_mm`` (an end segment
+    nearly parallel to the edge is left as it is).
+    """
+    span = hi[along] - lo[along]
+    eps = 1e-9 * span
+    inside = (uv[:, along] > lo[along] + eps) & (uv[:, along] < hi[along] - eps)
+    if not inside.any():
+        return uv[:0]
+    first, last = int(np.argmax(inside)), len(uv) - 1 - int(np.argmax(inside[::-1]))
+    body = uv[first : last + 1]
+    parts = [body]
+    for at_start in (True, False):
+        k, j = (first, first - 1) if at_start else (last, last + 1)
+        if 0 <= j < len(uv):  # a tail outside: cut where it crosses the edge
+            a, b = uv[k], uv[j]
+            edge = lo[along] if b[along] <= lo[along] + eps else hi[along]
+            end = a + (edge - a[along]) / (b[along] - a[along]) * (b - a)
+        else:  # an end inside: prolong it to its edge
+            if len(body) < 2:
+                continue
+            a, b = (body[1], body[0]) if at_start else (body[-2], body[-1])
+            d = b - a
+            edge = lo[along] if d[along] < 0 else hi[along]
+            if abs(d[along]) <= 1e-12 * span:
+                continue
+            t = (edge - b[along]) / d[along]
+            end = b + t * d
+            S = surface.point(np.array([b[0], end[0]]), np.array([b[1], end[1]]))
+            length = float(np.linalg.norm(S[1] - S[0]))
+            if length > reach_mm:
+                continue
+        parts.insert(0, end[None]) if at_start else parts.append(end[None])
+    return _clip_domain(surface, np.vstack(parts))
+
+
+# ---------------------------------------------------------------- the tracks
+class _Strip:
+    """Widths either side of a track, with a fallback where the strip model has none."""
+
+    def __init__(self, request: PathRequest):
+        self.strip = request.strip
+        self.surface = request.surface
+
+    def sides(self, uv: FloatArray, feed: FloatArray) -> tuple[FloatArray, FloatArray]:
+        left, right = (np.asarray(x, float) for x in self.strip.halfwidths(uv[:, 0], uv[:, 1], feed))
+        both = np.r_[left, right]
+        good = both[np.isfinite(both) & (both > 0)]
+        if not good.size:
+            raise InputError("the strip model gives no machining-strip width along the first track", field="path")
+        # No gouge-free pose there: the strip stage reports that; here the narrowest known width is the safe guess.
+        fill = float(good.min())
+        return (np.where(np.isfinite(left) & (left > 0), left, fill), np.where(np.isfinite(right) & (right > 0), right, fill))
+
+
+def _first_line(grid, along_v: bool) -> tuple[FloatArray, FloatArray]:
+    """The grid line the first track follows and the next one of its family (their (u, v))."""
+    nodes = grid.nodes()
+    if along_v:
+        return nodes[0, :, :], nodes[1, :, :]
+    return nodes[:, 0, :], nodes[:, 1, :]
+
+
+def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[list[list[FloatArray]], dict]:
+    """The iso-scallop tracks over the region's bounding box, in order: per track its pieces,
+    (k, 2) polylines in (u, v) (a track is split where the previous strip already reaches past
+    the far edge), all running the way the first track does."""
+    surface = request.surface
+    strip = _Strip(request)
+    u0, v0, u1, v1 = request.region.bounds
+    lo, hi = np.array([u0, v0]), np.array([u1, v1])
+    along, across = (1, 0) if along_v else (0, 1)
+    line, second = _first_line(request.grid, along_v)
+    t, n = _tangents(surface, line)
+    e = _unit(np.cross(n, t))  # left in-surface normal (+y_l of the strip model)
+    inward = uv_step(*_first_derivs(surface, line), e)
+    # Step to the side of the grid's second line: the left (+1) or the right (-1) of the feed.
+    sign = 1.0 if float(np.sum(np.einsum("ij,ij->i", inward, second - line))) >= 0.0 else -1.0
+    left, right = strip.sides(line, t)
+    narrowest = float(min(left.min(), right.min()))
+    spacing = float(np.clip(SPACING_FRACTION * 2.0 * narrowest, *SPACING_MM))
+    front = _resample(surface, line, spacing)
+
+    def facing(uv, feed):  # widths on the step side and on the side facing back
+        wl, wr = strip.sides(uv, feed)
+        return (wl, wr) if sign > 0 else (wr, wl)
+
+    # Tracks stop once the previous strip reaches past the far edge across the tracks; the
+    # along-track edges are widened so that a strip reaching past them does not end a track early.
+    margin = np.zeros(2)
+    margin[along] = np.inf
+    done_lo, done_hi = lo - margin, hi + margin
+    out: list[list[FloatArray]] = []
+    info = {"tracks": 0, "fold_points_dropped": 0, "loops_cut": 0, "spacing_mm": spacing}
+    widest = 0.0
+    first = True
+    guard = int(4 * np.ceil(_box_size_mm(surface, lo, hi) / max(narrowest, 1e-6))) + 8
+    for _ in range(guard):
+        reach_pts = max(1, int(round(SMOOTHING_MM / spacing)))
+        t, n = _tangents(surface, front, reach_pts)
+        step_dir = sign * _unit(np.cross(n, t))
+        face, back = facing(front, t)
+        narrowest = min(narrowest, float(face.min()), float(back.min()))
+        face_now = np.zeros_like(face) if first else face
+        distance = face_now + back
+        for _ in range(CORRECTIONS):
+            guess, _ = walk(surface, front, step_dir, distance)
+            n_new = surface.normal(guess[:, 0], guess[:, 1])
+            _, back_new = facing(guess, _unit(t - np.einsum("ij,ij->i", t, n_new)[:, None] * n_new))
+            distance = face_now + back_new
+            # The strip model's own limit on the distance between the tracks through p and q (the
+            # swept model narrows it); from the boundary, half of it.
+            limit = np.asarray(request.strip.spacing_limit(front, guess), float) * (0.5 if first else 1.0)
+            distance = np.where(np.isfinite(limit) & (limit > 0), np.minimum(distance, limit), distance)
+        distance = safe_smooth((1.0 - overlap) * distance, reach_pts)
+        widest = max(widest, float(np.max(face + back_new)))
+        new, _ = walk(surface, front, step_dir, distance)
+        # Smoothed (a wavy track makes the next one wavier), then held within reach of this one.
+        new = _held_to(surface, _smooth(new, reach_pts), surface.point(front[:, 0], front[:, 1]), distance)
+        # Needed where the previous strip's edge has not yet passed the far edge.
+        if first:
+            needed_old = np.ones(len(front), bool)
+        else:
+            # The strip's edge: the face side's share of the step just taken.
+            edge, _ = walk(surface, front, step_dir, distance * face / np.maximum(face + back_new, 1e-12))
+            needed_old = np.all((edge > done_lo + 1e-12 * (hi - lo)) & (edge < done_hi - 1e-12 * (hi - lo)), axis=1)
+        if not needed_old.any():
+            break
+        S_old, S_new = surface.point(front[:, 0], front[:, 1]), surface.point(new[:, 0], new[:, 1])
+        keep = _drop_reversals(S_old, S_new)
+        info["fold_points_dropped"] += len(new) - len(keep)
+        new, needed_old = new[keep], needed_old[keep]
+        simple = _cut_loops(new)
+        if len(simple) != len(new):
+            info["loops_cut"] += 1
+            # The loop cut leaves the points' order; the needed flags follow the nearest old point.
+            needed_old = needed_old[cKDTree(new).query(simple)[1]]
+            new = simple
+        # Beyond the far edge but still needed: clamped onto it.
+        clamped = new.copy()
+        clamped[:, across] = np.clip(new[:, across], lo[across], hi[across])
+        # A piece that stops where the previous strip just reaches the far edge must carry on a
+        # little: its CC point ends there, and so does its strip.
+        needed_run = maximum_filter1d(needed_old.astype(np.uint8), 2 * reach_pts + 1, mode="constant") > 0
+        pieces = [clamped[a:b] for a, b in _true_runs(needed_run) if b - a >= 2]
+        if pieces:
+            out.append(pieces)
+            info["tracks"] += 1
+        # The next front: the new track (unclamped), ends carried to the box, evenly resampled.
+        reach = LINK_WIDTHS * max(widest, narrowest)
+        front = _to_box_ends(surface, new, along, lo, hi, reach)
+        if len(front) < 2:
+            break
+        spacing = float(np.clip(SPACING_FRACTION * 2.0 * min(float(face.min()), float(back_new.min())), *SPACING_MM))
+        info["spacing_mm"] = min(info["spacing_mm"], spacing)
+        front = _resample(surface, front, spacing)
+        first = False
+    else:
+        raise InputError(f"iso-scallop: no end of the tracks after {guard} offsets (check the strip widths)", field="path")
+    info["widest_step_mm"] = widest
+    info["narrowest_half_width_mm"] = narrowest
+    return out, info
+
+
+def _first_derivs(surface, uv):
+    d = surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+    return d.Su, d.Sv
+
+
+def _box_size_mm(surface, lo, hi) -> float:
+    corners = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+    S = surface.point(corners[:, 0], corners[:, 1])
+    return float(max(np.linalg.norm(S[2] - S[0]), np.linalg.norm(S[3] - S[1]), 1e-9))
+
+
+def _true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    padded = np.r_[False, mask, False].astype(np.int8)
+    d = np.diff(padded)
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+
+
+# ------------------------------------------------------- clipping and linking
+def clip_zone(request: PathRequest, narrowest_half_mm: float) -> tuple[shapely.Geometry, shapely.Geometry | None]:
+    """Where the tracks may run: the region, or (holes, trimmed outer loop) the pattern's zone of
+    :func:`~.boundary_passes.boundary_plan` shrunk by :data:`ZONE_INSET` of the narrowest half
+    strip; and the keep-out no link may cross (None when there is none)."""
+    plan = boundary_plan(request)
+    if plan is None:
+        return request.region.polygon, None
+    from .boundary_passes import uv_per_mm
+
+    inset = ZONE_INSET * narrowest_half_mm * uv_per_mm(request)
+    zone = shapely.make_valid(plan.zone.buffer(-inset))
+    return zone, plan.keep_out
+
+
+def _lines_of(geom) -> list[FloatArray]:
+    out = []
+    for g in getattr(geom, "geoms", [geom]):
+        if g.geom_type == "LineString" and not g.is_empty and len(g.coords) >= 2:
+            out.append(np.asarray(g.coords, float))
+        elif g.geom_type in ("MultiLineString", "GeometryCollection"):
+            out += _lines_of(g)
+    return out
+
+
+def clip_piece(piece: FloatArray, zone) -> list[FloatArray]:
+    """The parts of a piece inside the zone, in the piece's order and direction."""
+    line = LineString(piece)
+    if zone.covers(line):
+        return [piece]
+    parts = _lines_of(shapely.intersection(line, zone))
+    oriented = []
+    for p in parts:
+        a, b = line.project(Point(p[0])), line.project(Point(p[-1]))
+        oriented.append((min(a, b), p if a <= b else p[::-1]))
+    return [p for _, p in sorted(oriented, key=lambda x: x[0])]
+
+
+class _Linker:
+    """Feed moves between track ends: along the zone's boundary when both ends lie on the same
+    ring of it, else straight; refused when the move leaves the zone, crosses the keep-out or is
+    longer than ``limit_mm``."""
+
+    def __init__(self, surface, zone, keep_out, tol_uv: float):
+        self.surface = surface
+        self.zone = zone
+        self.inside = zone.buffer(tol_uv)
+        shapely.prepare(self.inside)
+        self.keep_out = keep_out
+        self.tol = tol_uv
+        rings = []
+        for g in getattr(zone, "geoms", [zone]):
+            if g.geom_type == "Polygon":
+                rings += [g.exterior, *g.interiors]
+        self.rings = [LineString(r.coords) for r in rings]
+
+    def _length(self, uv: FloatArray) -> float:
+        S = self.surface.point(uv[:, 0], uv[:, 1])
+        return float(np.linalg.norm(np.diff(S, axis=0), axis=1).sum())
+
+    def _along_ring(self, a: FloatArray, b: FloatArray) -> FloatArray | None:
+        pa, pb = Point(a), Point(b)
+        for ring in self.rings:
+            if ring.distance(pa) > self.tol or ring.distance(pb) > self.tol:
+                continue
+            L = ring.length
+            sa, sb = ring.project(pa), ring.project(pb)
+            lo_, hi_ = min(sa, sb), max(sa, sb)
+            inner = shapely.ops.substring(ring, lo_, hi_)
+            direct = np.asarray(inner.coords, float) if inner.geom_type == "LineString" else None
+            # The other way round the ring: from hi to the ring's end and on from its start.
+            wrap = None
+            if L > 0:
+                tail = shapely.ops.substring(ring, hi_, L)
+                head = shapely.ops.substring(ring, 0.0, lo_)
+                coords = [c for g in (tail, head) if g.geom_type == "LineString" for c in g.coords]
+                if len(coords) >= 2:
+                    wrap = np.asarray(coords, float)[::-1]  # runs lo -> hi
+            best = None
+            for path in (direct, wrap):
+                if path is None or len(path) < 2:
+                    continue
+                if sa > sb:
+                    path = path[::-1]
+                path = np.vstack([a, path[1:-1], b]) if len(path) > 2 else np.vstack([a, b])
+                if best is None or self._length(path) < self._length(best):
+                    best = path
+            return best
+        return None
+
+    def link(self, a: FloatArray, b: FloatArray, limit_mm: float) -> FloatArray | None:
+        """The (u, v) points of a feed move from a to b (ends included), or None."""
+        candidates = [p for p in (self._along_ring(a, b), np.vstack([a, b])) if p is not None]
+        for path in sorted(candidates, key=self._length):
+            if self._length(path) > limit_mm:
+                continue
+            line = LineString(path) if len(path) >= 2 and np.any(path[0] != path[-1]) else Point(path[0])
+            if not self.inside.covers(line):
+                continue
+            if self.keep_out is not None and self.keep_out.intersects(line):
+                continue
+            return path
+        return None
+
+
+def link_tracks(surface, pieces: list[tuple[int, FloatArray]], linker: _Linker, limit_mm: FloatArray) -> list[FloatArray]:
+    """Chains of track pieces ``(track index, uv)``: greedy boustrophedon, each next piece on a
+    neighbouring track entered at its nearer end when a feed move reaches it, else (air move)
+    the nearest free piece end. ``limit_mm`` is the longest link per track."""
+    if not pieces:
+        return []
+    track = np.array([k for k, _ in pieces])
+    ends_uv = np.array([[p[0], p[-1]] for _, p in pieces])  # (P, 2 ends, 2)
+    ends = surface.point(ends_uv[..., 0], ends_uv[..., 1])  # (P, 2, 3)
+    free = np.ones(len(pieces), bool)
+    chains: list[FloatArray] = []
+    current: list[FloatArray] = []
+    k, reverse, sweep = 0, False, 1
+    while True:
+        free[k] = False
+        uv = pieces[k][1][::-1] if reverse else pieces[k][1]
+        current.append(uv)
+        here, here_uv = surface.point(uv[-1:, 0], uv[-1:, 1])[0], uv[-1]
+        chosen = None
+        for dt in (sweep, -sweep):
+            cand = np.flatnonzero(free & (track == track[k] + dt))
+            if not cand.size:
+                continue
+            d = np.linalg.norm(ends[cand] - here, axis=-1)  # (c, 2)
+            for flat in np.argsort(d, axis=None):
+                c, e = divmod(int(flat), 2)
+                path = linker.link(here_uv, ends_uv[cand[c], e], float(limit_mm[track[k]]))
+                if path is not None:
+                    chosen = (int(cand[c]), e == 1, dt, path)
+                    break
+            if chosen is not None:
+                break
+        if chosen is not None:
+            k, reverse, sweep, path = chosen
+            if len(path) > 2:
+                current.append(path[1:-1])
+            continue
+        chains.append(np.vstack(current))
+        current = []
+        if not free.any():
+            break
+        d = np.linalg.norm(ends - here, axis=-1)
+        d[~free] = np.inf
+        k, e = (int(x) for x in np.unravel_index(np.argmin(d), d.shape))
+        reverse = e == 1
+        sweep = 1 if np.any(free & (track == track[k] + 1)) else -1
+    return chains
+
+
+class IsoScallopStrategy(PathStrategy):
+    """Tracks offset from one another across the feed by the local strip width (iso-scallop)."""
+
+    name: ClassVar[str] = "iso-scallop"
+    description: ClassVar[str] = "Iso-scallop tracks: each the previous one offset on the surface by the local strip width."
+    options: ClassVar[Schema] = Schema(
+        [
+            Option(
+                "direction",
+                STRING,
+                'Grid family the first track follows, and with it the feed: "v" the grid line i = 0 '
+                '(running along the second grid index, like zigzag\'s "v"), "u" the line j = 0. '
+                "Every next track is the previous one offset across the feed.",
+                default="v",
+                choices=("u", "v"),
+            ),
+            Option(
+                "overlap",
+                NUMBER,
+                "Share of the strip width by which neighbouring strips overlap: each track is offset "
+                "by (1 - overlap) times the distance at which the strips would just meet. A small "
+                "overlap keeps a flat end whose strip is its whole diameter (the scallop jumps from "
+                "nothing to uncut at the strip's edge) from leaving slivers between exactly meeting strips.",
+                default=0.02,
+                ge=0,
+                lt=0.5,
+            ),
+            SAFE_HEIGHT,
+        ]
+    )
+
+    def grid_direction(self, options) -> str:
+        """Only the grid's first line of the family is used: the grid of a zigzag along it."""
+        return str(options.get("direction") or self.options.defaults()["direction"])
+
+    def plan(self, request: PathRequest) -> Toolpath:
+        opts = read_options(self.options, request)
+        require_active(request.grid, request.source)
+        along_v = opts["direction"] == "v"
+        try:
+            found, info = tracks(request, along_v, opts["overlap"])
+        except InputError as err:
+            raise err.located(source=request.source) from None
+        half = info["narrowest_half_width_mm"]
+        zone, keep_out = clip_zone(request, half)
+        pieces = [(k, part) for k, parts in enumerate(found) for p in parts for part in clip_piece(p, zone)]
+        from .boundary_passes import uv_per_mm
+
+        mm = uv_per_mm(request)
+        linker = _Linker(request.surface, zone, keep_out, 1e-3 * half * mm)
+        limit = np.full(len(found) + 1, LINK_WIDTHS * info["widest_step_mm"])
+        chains = link_tracks(request.surface, pieces, linker, limit)
+        info.update({"direction": opts["direction"], "track_pieces": len(pieces)})
+        return assemble(request, [Chain(uv=c) for c in chains], strategy=self.name, safe_height=opts["safe_height"], info=info)
