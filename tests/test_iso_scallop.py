@@ -160,7 +160,7 @@ def test_folds_are_dropped_and_no_track_crosses_itself():
     for parts in found:
         for p in parts:
             assert LineString(p).is_simple
-            assert p[-1, 1] > p[0, 1]  # along +v, as the first track
+            assert p[-1, 1] >= p[0, 1]  # along +v, as the first track (a corner piece may lie on an edge)
 
 
 def test_safe_smooth_is_nowhere_larger():

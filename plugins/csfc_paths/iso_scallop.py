@@ -76,15 +76,18 @@ from .linking import SAFE_HEIGHT
 
 FloatArray = NDArray[np.float64]
 
-#: Length (mm) either side of a point over which a track's tangent is taken and its offset
-#: distance smoothed (a noisy feed direction would make the widths, and so the next track, noisier).
+#: Length either side of a point over which a track's tangent is taken and its offset distance
+#: and shape smoothed (a noisy feed direction would make the widths, and so the next track,
+#: noisier; a kink would turn the tool): this share of the track's median strip width, and at
+#: least :data:`SMOOTHING_MM`.
+SMOOTHING_WIDTHS = 1.0
 SMOOTHING_MM = 1.5
 #: Predictor-corrector rounds of the offset distance (the far side's width is the new point's).
 CORRECTIONS = 2
 #: Longest sub-step (mm) of the walk across the feed.
 SUB_STEP_MM = 0.5
 #: Spacing of a track's CC points as a fraction of the narrowest strip along the track before it.
-SPACING_FRACTION = 0.25
+SPACING_FRACTION = 0.125
 #: Bounds (mm) of that spacing.
 SPACING_MM = (0.05, 2.0)
 #: Most points on one track (the spacing grows beyond).
@@ -205,36 +208,47 @@ def _smooth(uv: FloatArray, k: int = 1) -> FloatArray:
     return out
 
 
-def _held_to(surface, uv: FloatArray, prev_S: FloatArray, allowed: FloatArray) -> FloatArray:
+def _held_to(surface, uv: FloatArray, prev_S: FloatArray, allowed: FloatArray, k: int) -> FloatArray:
     """Points of a smoothed track pulled back towards the previous track (points ``prev_S``, 3-D)
-    wherever they went farther from it than ``allowed`` there (chord distances)."""
+    wherever they went farther from it than ``allowed`` there (chord distances).
+
+    The pull is the moving average over ``2k + 1`` points of the moving maximum of the excess
+    (so at least the excess everywhere, and smooth: pulling single points back would put a kink
+    at each, and a flat end's tip swings by its radius times the angle of every kink).
+    """
     S = surface.point(uv[:, 0], uv[:, 1])
     dist, idx = cKDTree(prev_S).query(S)
-    too_far = dist > allowed[idx]
-    if not too_far.any():
+    excess = np.maximum(dist - allowed[idx], 0.0)
+    if not np.any(excess > 0):
         return uv
-    d = surface.derivatives(uv[too_far, 0], uv[too_far, 1], order=1)
-    back = (prev_S[idx[too_far]] - S[too_far]) * (1.0 - allowed[idx[too_far]] / dist[too_far])[:, None]
-    out = uv.copy()
-    out[too_far] += uv_step(d.Su, d.Sv, back)
-    return out
+    pull = uniform_filter1d(maximum_filter1d(excess, 2 * k + 1, mode="nearest"), 2 * k + 1, mode="nearest")
+    pull = np.maximum(pull, excess)  # the average is at least the excess; rounding aside
+    d = surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+    n = surface.normal(uv[:, 0], uv[:, 1])
+    towards = prev_S[idx] - S
+    towards -= np.einsum("ij,ij->i", towards, n)[:, None] * n
+    return uv + uv_step(d.Su, d.Sv, _unit(towards) * pull[:, None])
 
 
-def _to_box_ends(surface, uv: FloatArray, along: int, lo: FloatArray, hi: FloatArray, reach_mm: float) -> FloatArray:
+def _to_box_ends(
+    surface, uv: FloatArray, along: int, lo: FloatArray, hi: FloatArray, reach_mm: float
+) -> tuple[FloatArray, np.ndarray]:
     """The track's ends on the box's two edges across the along-track parameter (index ``along``).
 
     Tails beyond (or on) those edges are cut where they cross them; an end short of its edge is
     prolonged along its last segment to the edge, by at most ``reach_mm`` (an end segment
-    nearly parallel to the edge is left as it is).
+    nearly parallel to the edge is left as it is). Returns the points and, for each, the index
+    of the input point it comes from (an added end: the end it prolongs).
     """
     span = hi[along] - lo[along]
     eps = 1e-9 * span
     inside = (uv[:, along] > lo[along] + eps) & (uv[:, along] < hi[along] - eps)
     if not inside.any():
-        return uv[:0]
+        return uv[:0], np.zeros(0, np.int64)
     first, last = int(np.argmax(inside)), len(uv) - 1 - int(np.argmax(inside[::-1]))
     body = uv[first : last + 1]
     parts = [body]
+    source = [np.arange(first, last + 1)]
     for at_start in (True, False):
         k, j = (first, first - 1) if at_start else (last, last + 1)
         if 0 <= j < len(uv):  # a tail outside: cut where it crosses the edge
@@ -255,8 +269,13 @@ def _to_box_ends(surface, uv: FloatArray, along: int, lo: FloatArray, hi: FloatA
             length = float(np.linalg.norm(S[1] - S[0]))
             if length > reach_mm:
                 continue
-        parts.insert(0, end[None]) if at_start else parts.append(end[None])
-    return _clip_domain(surface, np.vstack(parts))
+        if at_start:
+            parts.insert(0, end[None])
+            source.insert(0, np.array([first]))
+        else:
+            parts.append(end[None])
+            source.append(np.array([last]))
+    return _clip_domain(surface, np.vstack(parts)), np.concatenate(source)
 
 
 # ---------------------------------------------------------------- the tracks
@@ -303,6 +322,7 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
     sign = 1.0 if float(np.sum(np.einsum("ij,ij->i", inward, second - line))) >= 0.0 else -1.0
     left, right = strip.sides(line, t)
     narrowest = float(min(left.min(), right.min()))
+    median_width = float(np.median(left + right))
     spacing = float(np.clip(SPACING_FRACTION * 2.0 * narrowest, *SPACING_MM))
     front = _resample(surface, line, spacing)
 
@@ -321,7 +341,7 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
     first = True
     guard = int(4 * np.ceil(_box_size_mm(surface, lo, hi) / max(narrowest, 1e-6))) + 8
     for _ in range(guard):
-        reach_pts = max(1, int(round(SMOOTHING_MM / spacing)))
+        reach_pts = max(1, int(round(max(SMOOTHING_MM, SMOOTHING_WIDTHS * median_width) / spacing)))
         t, n = _tangents(surface, front, reach_pts)
         step_dir = sign * _unit(np.cross(n, t))
         face, back = facing(front, t)
@@ -341,7 +361,7 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
         widest = max(widest, float(np.max(face + back_new)))
         new, _ = walk(surface, front, step_dir, distance)
         # Smoothed (a wavy track makes the next one wavier), then held within reach of this one.
-        new = _held_to(surface, _smooth(new, reach_pts), surface.point(front[:, 0], front[:, 1]), distance)
+        new = _held_to(surface, _smooth(new, reach_pts), surface.point(front[:, 0], front[:, 1]), distance, reach_pts)
         # Needed where the previous strip's edge has not yet passed the far edge.
         if first:
             needed_old = np.ones(len(front), bool)
@@ -361,6 +381,11 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
             # The loop cut leaves the points' order; the needed flags follow the nearest old point.
             needed_old = needed_old[cKDTree(new).query(simple)[1]]
             new = simple
+        # Ends carried to the box's edges along the tracks (the track and the next front).
+        new, source = _to_box_ends(surface, new, along, lo, hi, LINK_WIDTHS * max(widest, narrowest))
+        if len(new) < 2:
+            break
+        needed_old = needed_old[source]
         # Beyond the far edge but still needed: clamped onto it.
         clamped = new.copy()
         clamped[:, across] = np.clip(new[:, across], lo[across], hi[across])
@@ -371,14 +396,11 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
         if pieces:
             out.append(pieces)
             info["tracks"] += 1
-        # The next front: the new track (unclamped), ends carried to the box, evenly resampled.
-        reach = LINK_WIDTHS * max(widest, narrowest)
-        front = _to_box_ends(surface, new, along, lo, hi, reach)
-        if len(front) < 2:
-            break
+        # The next front: the new track (unclamped), evenly resampled.
         spacing = float(np.clip(SPACING_FRACTION * 2.0 * min(float(face.min()), float(back_new.min())), *SPACING_MM))
         info["spacing_mm"] = min(info["spacing_mm"], spacing)
-        front = _resample(surface, front, spacing)
+        median_width = float(np.median(face + back_new))
+        front = _resample(surface, new, spacing)
         first = False
     else:
         raise InputError(f"iso-scallop: no end of the tracks after {guard} offsets (check the strip widths)", field="path")
