@@ -82,24 +82,11 @@ SPIRAL_CORNERS = pytest.mark.xfail(
 )
 
 
-ISO_SCALLOP_BALL = pytest.mark.xfail(
-    strict=True,
-    reason="iso-scallop with a ball end on this plate: max scallop 0.255 mm against 1.1 h = 0.22 mm "
-    "(issue 13 item 5, open)",
-)
-
-
 @pytest.mark.parametrize("cutter", ["flat", "ball"])
 @pytest.mark.parametrize("island", ["round", "sharp"])
-@pytest.mark.parametrize("strategy", ["zigzag", "csfc", "hilbert", "adaptive-sfc"])
+@pytest.mark.parametrize("strategy", ["zigzag", "csfc", "hilbert", "adaptive-sfc", "iso-scallop"])
 def test_every_strategy_finishes_up_to_the_island(tmp_path, cli, island, cutter, strategy):
     _check(*_run(tmp_path, cli, island, cutter, strategy))
-
-
-@pytest.mark.parametrize("cutter", ["flat", pytest.param("ball", marks=ISO_SCALLOP_BALL)])
-@pytest.mark.parametrize("island", ["round", "sharp"])
-def test_iso_scallop_finishes_up_to_the_island(tmp_path, cli, island, cutter):
-    _check(*_run(tmp_path, cli, island, cutter, "iso-scallop"))
 
 
 @pytest.mark.parametrize("cutter", [pytest.param("flat", marks=SPIRAL_CORNERS), "ball"])

@@ -191,8 +191,6 @@ def test_a_bad_option_is_one_line_and_exit_2(tmp_path, cli):
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="a flat end on the 30 mm bump: 4 samples uncut beside the last "
-                   "tracks, where they bend round the bump (issue 13 item 5, open)")
 def test_a_verified_run_passes_on_a_curved_surface(tmp_path, cli):
     """End to end on a gentle bump (flat end), with the job's default overlap: verdict pass."""
     from _jobs import SMALL_JOB
@@ -204,3 +202,57 @@ def test_a_verified_run_passes_on_a_curved_surface(tmp_path, cli):
     assert report["verdict"]["status"] == "pass", report["verdict"]["reasons"]
     assert result.code == 0
     assert report["verification"]["judged"]["uncut_samples"] == 0
+
+
+TRIMMED = """\
+[surface]
+kind = "expression"
+x = "40*u"
+y = "40*v"
+z = "{z}"
+u = [0.0, 1.0]
+v = [0.0, 1.0]
+
+[region]
+outer = {outer}
+holes = [{hole}]
+
+[cutter]
+kind = "{cutter}"
+radius = 3.0
+
+[tolerance]
+scallop = 0.2
+
+[grid]
+generator = "iso-parametric"
+
+[path]
+strategy = "iso-scallop"
+"""
+
+
+def _loop(cx, cy, rx, ry, n):
+    return "[" + ", ".join(
+        f"[{cx + rx * math.cos(2 * math.pi * k / n):.5f}, {cy + ry * math.sin(2 * math.pi * k / n):.5f}]" for k in range(n)
+    ) + "]"
+
+
+@pytest.mark.parametrize("cutter", ["flat", "ball"])
+@pytest.mark.parametrize("surface", ["plane", "cylinder"])
+def test_a_trimmed_region_with_an_island_passes_its_verdict(tmp_path, cli, surface, cutter):
+    """A curved (elliptic) outer loop and a round island: every sample 0.5 mm inside is cut within
+    1.1 h, the island is not machined, the run exits 0 with verdict pass (issue 12's rules)."""
+    z = "0*u" if surface == "plane" else "-sqrt(1600 - (40*u - 20)**2)"
+    text = TRIMMED.format(z=z, outer=_loop(0.5, 0.5, 0.46, 0.4, 48), hole=_loop(0.56, 0.45, 0.12, 0.12, 24), cutter=cutter)
+    job = tmp_path / "job.toml"
+    job.write_text(text)
+    result = cli("run", job, "--out", tmp_path / "out")
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    v = report["verification"]
+    assert v["holes"]["machined_samples"] == 0
+    assert v["judged"]["uncut_samples"] == 0
+    assert v["judged"]["max_scallop_mm"] <= 1.1 * v["scallop_tolerance_mm"]
+    assert report["verdict"]["status"] == "pass", report["verdict"]["reasons"]
+    assert result.code == 0
+    assert report["path"]["contour_passes"] >= 2  # the outer loop's and the island's

@@ -8,8 +8,11 @@ distance at which the two machining strips meet: at each point ``p`` of the
 current track the strip model gives the width on the side facing the step,
 ``w_face(p)``, and the new track's point ``q`` lies ``w_face(p) + w_back(q)``
 away (``w_back`` is the new track's width on the side facing back; it is
-evaluated at a predicted ``q`` and the step taken again). The first track is
-the boundary line offset by ``w_back`` alone, so its strip edge runs on the
+evaluated at a predicted ``q`` and the step taken again, twice). That distance
+is held to the strip model's spacing limit ``T(p, q)`` (which the swept model
+narrows where the swept tool cuts less than the local model says) and
+shortened by ``[path] overlap``. The first track is the boundary line offset
+by ``w_back`` alone (and at most ``T / 2``), so its strip edge runs on the
 boundary.
 
 The offset is measured on the surface, not in (u, v): each point walks in
@@ -18,26 +21,36 @@ track, ``n x t``, re-projected onto the tangent plane after every sub-step (a
 first-order geodesic), and each 3-D step is turned into a (u, v) step with
 the first fundamental form (:func:`~csfc_core.contracts.geometry.uv_step`).
 
-A new track is then regularised:
+Before the walk the distances along the track are smoothed by the moving average of their
+moving minimum (:func:`safe_smooth`: nowhere larger than the distance it replaces), over a
+window of :data:`SMOOTHING_WIDTHS` strip widths either side, and the tangent is taken over the
+same window: a wavy track gives wavier widths and so a wavier next track, and a flat end's tip,
+which trails its contact point by up to its radius, swings wide round every kink. A new track
+is then regularised:
 
+* **smoothed** by a moving average over the same window, and pulled back, smoothly, wherever
+  that took it farther from the previous track than the allowed distance (:func:`_held_to`).
 * **folds dropped.** Where the track is concave towards the step and the
   offset exceeds its radius of curvature, the offset points overtake one
   another (a swallowtail). Points whose step reverses the direction of the
   track are dropped, and any remaining loop of the polyline is cut out at
   its self-intersection.
 * **ends carried to the region's bounds.** The new ends are prolonged along
-  their last segment to the edges of the region's bounding box (a track that
-  stopped short would leave a corner uncut), and tails beyond them are cut.
-* **resampled** every :data:`SPACING_FRACTION` of the narrowest strip on the
-  surface, and smoothed by one (1/4, 1/2, 1/4) pass.
+  their last segment to the edges of the region's bounding box across the
+  tracks (a track that stopped short would leave a corner uncut), and tails
+  beyond them are cut.
+* **resampled** every :data:`SPACING_FRACTION` of its narrowest strip on the surface.
 
 Tracks stop where the previous track's strip already reaches past the far
 edge of the region's bounding box; where the new track would lie beyond that
 edge but the previous strip does not reach it, the new track's points are
-clamped onto the edge. Each track is clipped to the region: to the zone of
+clamped onto the edge; a piece is carried on past its last needed point by
+the smoothing window. Each track is clipped to the region: to the zone of
 the pattern of :mod:`.boundary_passes` (off the holes' keep-out, half a strip
 inside a trimmed outer loop) less a tenth of a half strip, so that a piece
-that would run along the contour pass on the zone's edge is not cut twice.
+that would run along the contour pass on the zone's edge is not cut twice
+(the edges of an untrimmed outer loop, which have no contour pass, are not
+moved in).
 
 The pieces are linked boustrophedon fashion, greedily: from the end of the
 current piece the nearest free end of a piece on a neighbouring track is
@@ -62,7 +75,7 @@ import shapely.ops
 from numpy.typing import NDArray
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 from scipy.spatial import cKDTree
-from shapely.geometry import LineString, Point
+from shapely.geometry import LineString, Point, Polygon
 
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.geometry import uv_step
@@ -71,7 +84,7 @@ from csfc_core.contracts.model import Toolpath
 from csfc_core.contracts.schema import NUMBER, STRING, Option, Schema
 
 from ._common import Chain, assemble, read_options, require_active
-from .boundary_passes import boundary_plan
+from .boundary_passes import boundary_plan, trimmed, uv_per_mm
 from .linking import SAFE_HEIGHT
 
 FloatArray = NDArray[np.float64]
@@ -430,14 +443,19 @@ def _true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
 def clip_zone(request: PathRequest, narrowest_half_mm: float) -> tuple[shapely.Geometry, shapely.Geometry | None]:
     """Where the tracks may run: the region, or (holes, trimmed outer loop) the pattern's zone of
     :func:`~.boundary_passes.boundary_plan` shrunk by :data:`ZONE_INSET` of the narrowest half
-    strip; and the keep-out no link may cross (None when there is none)."""
+    strip (so that no piece runs along a contour pass on the zone's edge), but not at the edges
+    of an untrimmed outer loop; and the keep-out no link may cross (None when there is none)."""
     plan = boundary_plan(request)
     if plan is None:
         return request.region.polygon, None
-    from .boundary_passes import uv_per_mm
 
     inset = ZONE_INSET * narrowest_half_mm * uv_per_mm(request)
     zone = shapely.make_valid(plan.zone.buffer(-inset))
+    if not trimmed(request.region):
+        # The edges of an untrimmed outer loop have no contour pass: the tracks run up to them.
+        outer = Polygon(request.region.outer)
+        edge_band = shapely.intersection(plan.zone, outer.difference(outer.buffer(-2.0 * inset)))
+        zone = shapely.make_valid(shapely.union(zone, edge_band))
     return zone, plan.keep_out
 
 
@@ -626,8 +644,6 @@ class IsoScallopStrategy(PathStrategy):
         half = info["narrowest_half_width_mm"]
         zone, keep_out = clip_zone(request, half)
         pieces = [(k, part) for k, parts in enumerate(found) for p in parts for part in clip_piece(p, zone)]
-        from .boundary_passes import uv_per_mm
-
         mm = uv_per_mm(request)
         linker = _Linker(request.surface, zone, keep_out, 1e-3 * half * mm)
         limit = np.full(len(found) + 1, LINK_WIDTHS * info["widest_step_mm"])
