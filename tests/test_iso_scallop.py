@@ -171,7 +171,10 @@ def test_safe_smooth_is_nowhere_larger():
     assert np.std(np.diff(s)) < np.std(np.diff(d))
 
 
-@pytest.mark.parametrize("options, field", [({"direction": "w"}, "path.direction"), ({"overlap": 0.5}, "path.overlap"), ({"overlap": -0.1}, "path.overlap")])
+@pytest.mark.parametrize(
+    "options, field",
+    [({"direction": "w"}, "path.direction"), ({"overlap": 0.5}, "path.overlap"), ({"overlap": -0.1}, "path.overlap")],
+)
 def test_bad_options_name_the_field(options, field):
     strategy = REGISTRY.load("path", "iso-scallop")()
     job, setup, grid = setup_of(_job(PLANE, "v"))
