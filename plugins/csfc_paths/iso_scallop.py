@@ -52,7 +52,7 @@ that would run along the contour pass on the zone's edge is not cut twice
 (the edges of an untrimmed outer loop, which have no contour pass, are not
 moved in).
 
-The pieces are linked boustrophedon fashion, greedily: from the end of the
+The pieces are linked (:mod:`.iso_scallop_links`) boustrophedon fashion, greedily: from the end of the
 current piece the nearest free end of a piece on a neighbouring track is
 taken, joined by a feed move along the region's boundary (or straight) when
 that move stays in the region and is no longer than :data:`LINK_WIDTHS`
@@ -70,12 +70,10 @@ from __future__ import annotations
 from typing import ClassVar
 
 import numpy as np
-import shapely
-import shapely.ops
 from numpy.typing import NDArray
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 from scipy.spatial import cKDTree
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import LineString
 
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.geometry import uv_step
@@ -84,7 +82,8 @@ from csfc_core.contracts.model import Toolpath
 from csfc_core.contracts.schema import NUMBER, STRING, Option, Schema
 
 from ._common import Chain, assemble, read_options, require_active
-from .boundary_passes import boundary_plan, trimmed, uv_per_mm
+from .boundary_passes import uv_per_mm
+from .iso_scallop_links import Linker, clip_piece, clip_zone, link_tracks
 from .linking import SAFE_HEIGHT
 
 FloatArray = NDArray[np.float64]
@@ -107,8 +106,6 @@ SPACING_MM = (0.05, 2.0)
 MAX_TRACK_POINTS = 4000
 #: Longest feed move linking two tracks, in strip widths at its ends.
 LINK_WIDTHS = 3.0
-#: The clipping zone is the pattern's zone shrunk by this fraction of the narrowest half strip.
-ZONE_INSET = 0.1
 
 
 # ------------------------------------------------------------ surface walk
@@ -328,11 +325,7 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
     lo, hi = np.array([u0, v0]), np.array([u1, v1])
     along, across = (1, 0) if along_v else (0, 1)
     line, second = _first_line(request.grid, along_v)
-    t, n = _tangents(surface, line)
-    e = _unit(np.cross(n, t))  # left in-surface normal (+y_l of the strip model)
-    inward = uv_step(*_first_derivs(surface, line), e)
-    # Step to the side of the grid's second line: the left (+1) or the right (-1) of the feed.
-    sign = 1.0 if float(np.sum(np.einsum("ij,ij->i", inward, second - line))) >= 0.0 else -1.0
+    sign, t = _step_side(surface, line, second)
     left, right = strip.sides(line, t)
     narrowest = float(min(left.min(), right.min()))
     median_width = float(np.median(left + right))
@@ -359,17 +352,7 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
         step_dir = sign * _unit(np.cross(n, t))
         face, back = facing(front, t)
         narrowest = min(narrowest, float(face.min()), float(back.min()))
-        face_now = np.zeros_like(face) if first else face
-        distance = face_now + back
-        for _ in range(CORRECTIONS):
-            guess, _ = walk(surface, front, step_dir, distance)
-            n_new = surface.normal(guess[:, 0], guess[:, 1])
-            _, back_new = facing(guess, _unit(t - np.einsum("ij,ij->i", t, n_new)[:, None] * n_new))
-            distance = face_now + back_new
-            # The strip model's own limit on the distance between the tracks through p and q (the
-            # swept model narrows it); from the boundary, half of it.
-            limit = np.asarray(request.strip.spacing_limit(front, guess), float) * (0.5 if first else 1.0)
-            distance = np.where(np.isfinite(limit) & (limit > 0), np.minimum(distance, limit), distance)
+        distance, back_new = _step_distance(request, facing, front, step_dir, t, face, back, first)
         distance = safe_smooth((1.0 - overlap) * distance, reach_pts)
         widest = max(widest, float(np.max(face + back_new)))
         new, _ = walk(surface, front, step_dir, distance)
@@ -384,16 +367,7 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
             needed_old = np.all((edge > done_lo + 1e-12 * (hi - lo)) & (edge < done_hi - 1e-12 * (hi - lo)), axis=1)
         if not needed_old.any():
             break
-        S_old, S_new = surface.point(front[:, 0], front[:, 1]), surface.point(new[:, 0], new[:, 1])
-        keep = _drop_reversals(S_old, S_new)
-        info["fold_points_dropped"] += len(new) - len(keep)
-        new, needed_old = new[keep], needed_old[keep]
-        simple = _cut_loops(new)
-        if len(simple) != len(new):
-            info["loops_cut"] += 1
-            # The loop cut leaves the points' order; the needed flags follow the nearest old point.
-            needed_old = needed_old[cKDTree(new).query(simple)[1]]
-            new = simple
+        new, needed_old = _unfolded(surface, front, new, needed_old, info)
         # Ends carried to the box's edges along the tracks (the track and the next front).
         new, source = _to_box_ends(surface, new, along, lo, hi, LINK_WIDTHS * max(widest, narrowest))
         if len(new) < 2:
@@ -422,9 +396,47 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
     return out, info
 
 
-def _first_derivs(surface, uv):
-    d = surface.derivatives(uv[:, 0], uv[:, 1], order=1)
-    return d.Su, d.Sv
+def _step_distance(request: PathRequest, facing, front, step_dir, t, face, back, first: bool):
+    """The distance from each point of ``front`` to the next track, and the next track's width
+    facing back: ``w_face(p) + w_back(q)`` (``w_back`` alone from the boundary) with ``w_back``
+    read at the predicted ``q``, :data:`CORRECTIONS` times, and held to the strip model's own
+    limit on the distance between the tracks through p and q (the swept model narrows it; from
+    the boundary, half of it)."""
+    surface = request.surface
+    face_now = np.zeros_like(face) if first else face
+    distance, back_new = face_now + back, back
+    for _ in range(CORRECTIONS):
+        guess, _ = walk(surface, front, step_dir, distance)
+        n_new = surface.normal(guess[:, 0], guess[:, 1])
+        _, back_new = facing(guess, _unit(t - np.einsum("ij,ij->i", t, n_new)[:, None] * n_new))
+        distance = face_now + back_new
+        limit = np.asarray(request.strip.spacing_limit(front, guess), float) * (0.5 if first else 1.0)
+        distance = np.where(np.isfinite(limit) & (limit > 0), np.minimum(distance, limit), distance)
+    return distance, back_new
+
+
+def _unfolded(surface, front, new, needed, info):
+    """The new track without the points whose offset folded and without loops; ``needed`` (per
+    point) follows the points kept (after a loop cut, the nearest old point's)."""
+    S_old, S_new = surface.point(front[:, 0], front[:, 1]), surface.point(new[:, 0], new[:, 1])
+    keep = _drop_reversals(S_old, S_new)
+    info["fold_points_dropped"] += len(new) - len(keep)
+    new, needed = new[keep], needed[keep]
+    simple = _cut_loops(new)
+    if len(simple) != len(new):
+        info["loops_cut"] += 1
+        needed = needed[cKDTree(new).query(simple)[1]]
+        new = simple
+    return new, needed
+
+
+def _step_side(surface, line: FloatArray, second: FloatArray) -> tuple[float, FloatArray]:
+    """+1 when the side of the grid's second line is the left of the first line's feed (the
+    in-surface normal ``n x t``, the strip model's ``+y_l``), else -1; and the feed ``t``."""
+    t, n = _tangents(surface, line)
+    d = surface.derivatives(line[:, 0], line[:, 1], order=1)
+    inward = uv_step(d.Su, d.Sv, _unit(np.cross(n, t)))
+    return (1.0 if float(np.sum(np.einsum("ij,ij->i", inward, second - line))) >= 0.0 else -1.0), t
 
 
 def _box_size_mm(surface, lo, hi) -> float:
@@ -437,165 +449,6 @@ def _true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     padded = np.r_[False, mask, False].astype(np.int8)
     d = np.diff(padded)
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
-
-
-# ------------------------------------------------------- clipping and linking
-def clip_zone(request: PathRequest, narrowest_half_mm: float) -> tuple[shapely.Geometry, shapely.Geometry | None]:
-    """Where the tracks may run: the region, or (holes, trimmed outer loop) the pattern's zone of
-    :func:`~.boundary_passes.boundary_plan` shrunk by :data:`ZONE_INSET` of the narrowest half
-    strip (so that no piece runs along a contour pass on the zone's edge), but not at the edges
-    of an untrimmed outer loop; and the keep-out no link may cross (None when there is none)."""
-    plan = boundary_plan(request)
-    if plan is None:
-        return request.region.polygon, None
-
-    inset = ZONE_INSET * narrowest_half_mm * uv_per_mm(request)
-    zone = shapely.make_valid(plan.zone.buffer(-inset))
-    if not trimmed(request.region):
-        # The edges of an untrimmed outer loop have no contour pass: the tracks run up to them.
-        outer = Polygon(request.region.outer)
-        edge_band = shapely.intersection(plan.zone, outer.difference(outer.buffer(-2.0 * inset)))
-        zone = shapely.make_valid(shapely.union(zone, edge_band))
-    return zone, plan.keep_out
-
-
-def _lines_of(geom) -> list[FloatArray]:
-    out = []
-    for g in getattr(geom, "geoms", [geom]):
-        if g.geom_type == "LineString" and not g.is_empty and len(g.coords) >= 2:
-            out.append(np.asarray(g.coords, float))
-        elif g.geom_type in ("MultiLineString", "GeometryCollection"):
-            out += _lines_of(g)
-    return out
-
-
-def clip_piece(piece: FloatArray, zone) -> list[FloatArray]:
-    """The parts of a piece inside the zone, in the piece's order and direction."""
-    line = LineString(piece)
-    if zone.covers(line):
-        return [piece]
-    parts = _lines_of(shapely.intersection(line, zone))
-    oriented = []
-    for p in parts:
-        a, b = line.project(Point(p[0])), line.project(Point(p[-1]))
-        oriented.append((min(a, b), p if a <= b else p[::-1]))
-    return [p for _, p in sorted(oriented, key=lambda x: x[0])]
-
-
-class _Linker:
-    """Feed moves between track ends: along the zone's boundary when both ends lie on the same
-    ring of it, else straight; refused when the move leaves the zone, crosses the keep-out or is
-    longer than ``limit_mm``."""
-
-    def __init__(self, surface, zone, keep_out, tol_uv: float):
-        self.surface = surface
-        self.zone = zone
-        self.inside = zone.buffer(tol_uv)
-        shapely.prepare(self.inside)
-        self.keep_out = keep_out
-        self.tol = tol_uv
-        rings = []
-        for g in getattr(zone, "geoms", [zone]):
-            if g.geom_type == "Polygon":
-                rings += [g.exterior, *g.interiors]
-        self.rings = [LineString(r.coords) for r in rings]
-
-    def _length(self, uv: FloatArray) -> float:
-        S = self.surface.point(uv[:, 0], uv[:, 1])
-        return float(np.linalg.norm(np.diff(S, axis=0), axis=1).sum())
-
-    def _along_ring(self, a: FloatArray, b: FloatArray) -> FloatArray | None:
-        pa, pb = Point(a), Point(b)
-        for ring in self.rings:
-            if ring.distance(pa) > self.tol or ring.distance(pb) > self.tol:
-                continue
-            L = ring.length
-            sa, sb = ring.project(pa), ring.project(pb)
-            lo_, hi_ = min(sa, sb), max(sa, sb)
-            inner = shapely.ops.substring(ring, lo_, hi_)
-            direct = np.asarray(inner.coords, float) if inner.geom_type == "LineString" else None
-            # The other way round the ring: from hi to the ring's end and on from its start.
-            wrap = None
-            if L > 0:
-                tail = shapely.ops.substring(ring, hi_, L)
-                head = shapely.ops.substring(ring, 0.0, lo_)
-                coords = [c for g in (tail, head) if g.geom_type == "LineString" for c in g.coords]
-                if len(coords) >= 2:
-                    wrap = np.asarray(coords, float)[::-1]  # runs lo -> hi
-            best = None
-            for path in (direct, wrap):
-                if path is None or len(path) < 2:
-                    continue
-                if sa > sb:
-                    path = path[::-1]
-                path = np.vstack([a, path[1:-1], b]) if len(path) > 2 else np.vstack([a, b])
-                if best is None or self._length(path) < self._length(best):
-                    best = path
-            return best
-        return None
-
-    def link(self, a: FloatArray, b: FloatArray, limit_mm: float) -> FloatArray | None:
-        """The (u, v) points of a feed move from a to b (ends included), or None."""
-        candidates = [p for p in (self._along_ring(a, b), np.vstack([a, b])) if p is not None]
-        for path in sorted(candidates, key=self._length):
-            if self._length(path) > limit_mm:
-                continue
-            line = LineString(path) if len(path) >= 2 and np.any(path[0] != path[-1]) else Point(path[0])
-            if not self.inside.covers(line):
-                continue
-            if self.keep_out is not None and self.keep_out.intersects(line):
-                continue
-            return path
-        return None
-
-
-def link_tracks(surface, pieces: list[tuple[int, FloatArray]], linker: _Linker, limit_mm: FloatArray) -> list[FloatArray]:
-    """Chains of track pieces ``(track index, uv)``: greedy boustrophedon, each next piece on a
-    neighbouring track entered at its nearer end when a feed move reaches it, else (air move)
-    the nearest free piece end. ``limit_mm`` is the longest link per track."""
-    if not pieces:
-        return []
-    track = np.array([k for k, _ in pieces])
-    ends_uv = np.array([[p[0], p[-1]] for _, p in pieces])  # (P, 2 ends, 2)
-    ends = surface.point(ends_uv[..., 0], ends_uv[..., 1])  # (P, 2, 3)
-    free = np.ones(len(pieces), bool)
-    chains: list[FloatArray] = []
-    current: list[FloatArray] = []
-    k, reverse, sweep = 0, False, 1
-    while True:
-        free[k] = False
-        uv = pieces[k][1][::-1] if reverse else pieces[k][1]
-        current.append(uv)
-        here, here_uv = surface.point(uv[-1:, 0], uv[-1:, 1])[0], uv[-1]
-        chosen = None
-        for dt in (sweep, -sweep):
-            cand = np.flatnonzero(free & (track == track[k] + dt))
-            if not cand.size:
-                continue
-            d = np.linalg.norm(ends[cand] - here, axis=-1)  # (c, 2)
-            for flat in np.argsort(d, axis=None):
-                c, e = divmod(int(flat), 2)
-                path = linker.link(here_uv, ends_uv[cand[c], e], float(limit_mm[track[k]]))
-                if path is not None:
-                    chosen = (int(cand[c]), e == 1, dt, path)
-                    break
-            if chosen is not None:
-                break
-        if chosen is not None:
-            k, reverse, sweep, path = chosen
-            if len(path) > 2:
-                current.append(path[1:-1])
-            continue
-        chains.append(np.vstack(current))
-        current = []
-        if not free.any():
-            break
-        d = np.linalg.norm(ends - here, axis=-1)
-        d[~free] = np.inf
-        k, e = (int(x) for x in np.unravel_index(np.argmin(d), d.shape))
-        reverse = e == 1
-        sweep = 1 if np.any(free & (track == track[k] + 1)) else -1
-    return chains
 
 
 class IsoScallopStrategy(PathStrategy):
@@ -645,7 +498,7 @@ class IsoScallopStrategy(PathStrategy):
         zone, keep_out = clip_zone(request, half)
         pieces = [(k, part) for k, parts in enumerate(found) for p in parts for part in clip_piece(p, zone)]
         mm = uv_per_mm(request)
-        linker = _Linker(request.surface, zone, keep_out, 1e-3 * half * mm)
+        linker = Linker(request.surface, zone, keep_out, 1e-3 * half * mm)
         limit = np.full(len(found) + 1, LINK_WIDTHS * info["widest_step_mm"])
         chains = link_tracks(request.surface, pieces, linker, limit)
         info.update({"direction": opts["direction"], "track_pieces": len(pieces)})
