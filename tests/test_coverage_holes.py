@@ -77,7 +77,7 @@ def _check(result, report):
 
 @pytest.mark.parametrize("cutter", ["flat", "ball"])
 @pytest.mark.parametrize("island", ["round", "sharp"])
-@pytest.mark.parametrize("strategy", ["zigzag", "csfc", "hilbert", "adaptive-sfc"])
+@pytest.mark.parametrize("strategy", ["zigzag", "csfc", "hilbert", "adaptive-sfc", "iso-scallop"])
 def test_every_strategy_finishes_up_to_the_island(tmp_path, cli, island, cutter, strategy):
     _check(*_run(tmp_path, cli, island, cutter, strategy))
 
