@@ -201,7 +201,24 @@ def _goals(a: dict[str, Any], h: float) -> list[str]:
         f"* Gouges: at most {gouge4:.4f} mm in the four cells ({gouge_all:.4f} mm over all {len(a['cells'])}); "
         f"the chord tolerance is h / 20 = {h / 20:g} mm.",
         f"* CSFC on the harmonic grid is at {hc['ratio_to_bound']:.2f}× the lower bound (goal: 1.15×).",
+        _shortest(a),
     ]
+
+
+def _shortest(a: dict[str, Any]) -> str:
+    """Which passing cell travels least (CL feed length), and where the best CSFC stands against it."""
+    passed = [x for x in a["cells"] if _verdict(x) == "pass" and x.get("cl_feed_length_mm")]
+    if not passed:
+        return "* No cell passes its verdict: no length is worth comparing."
+    best = min(passed, key=lambda x: x["cl_feed_length_mm"])
+    csfc = [x for x in passed if x["strategy"] == "csfc"]
+    line = (f"* The shortest verified path the tool tip travels is {best['folder']}'s: CL feed length "
+            f"{best['cl_feed_length_mm']:.1f} mm (CC {best['path_length_mm']:.1f} mm).")
+    if csfc and best["strategy"] != "csfc":
+        top = min(csfc, key=lambda x: x["cl_feed_length_mm"])
+        line += (f" The best CSFC ({top['folder']}, CL {top['cl_feed_length_mm']:.1f} mm) is "
+                 f"{top['cl_feed_length_mm'] / best['cl_feed_length_mm']:.2f}× as long: CSFC does not win here.")
+    return line
 
 
 def render(a: dict[str, Any]) -> str:

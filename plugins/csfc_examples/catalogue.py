@@ -48,15 +48,17 @@ generator = "harmonic"
 strategy = "csfc"
 
 # The paper's Table 1 (iso-parametric and harmonic grids x vertical zigzag and
-# CSFC) plus the other built-in generators and strategies. Each grid follows
+# CSFC) plus the other built-in generators and strategies, iso-scallop (tracks
+# offset by the local strip width, not a grid's lines) the baseline to beat. Each grid follows
 # its path: a zigzag's (tracks along v, the paper's "vertical") is constrained
 # across its tracks only, a space-filling curve's in both families.
 [compare]
 grids = ["iso-parametric", "harmonic", "winslow"]
-strategies = ["zigzag", "csfc", "adaptive-sfc", "spiral", "hilbert"]
+strategies = ["zigzag", "csfc", "adaptive-sfc", "spiral", "hilbert", "iso-scallop"]
 
 [compare.path_options]
 zigzag = { direction = "v" }
+"iso-scallop" = { direction = "v" }
 """
 
 
