@@ -10,8 +10,8 @@ Jobs: the built-in examples ``unimodal`` (the paper's Example 1), ``pocket`` and
 ``blade``; with ``--all`` also issue 15's heavy jobs from ``benchmarks/jobs/``:
 ``dome_ball`` (120 x 90 mm dome with ripples, ball r = 4, h = 0.02, harmonic +
 adaptive-sfc) and ``bspline_face`` (bicubic B-spline face, ball r = 5, h = 0.03).
-A ratio to OpenCAMLib is added where ``benchmarks/peer_ocl.py`` exists and
-reports the same job (not in this tree yet: the field is then absent).
+The ratios to OpenCAMLib are measured by ``benchmarks/peer_ocl.py``, which runs
+both sides in one process, one after the other (this script does not run the peer).
 
 Run from the repository root::
 
@@ -59,8 +59,9 @@ def tree_environment(tree: Path | None) -> dict[str, str]:
     return env
 
 
-def run_once(job: str, verify: bool, tree: Path | None = None) -> dict:
-    """One ``csfc run`` of ``job`` in a fresh interpreter: wall and CPU time, exit code, stage figures."""
+def run_once(job: str, verify: bool, tree: Path | None = None, keep: tuple[str, ...] = ()) -> dict:
+    """One ``csfc run`` of ``job`` in a fresh interpreter: wall and CPU time, exit code, stage figures;
+    ``keep`` names the run's files to return whole (``"report"``, ``"timing"``: their JSON)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
         command = [sys.executable, "-m", "csfc_core", "run", job, "--out", str(out)]
@@ -100,6 +101,9 @@ def run_once(job: str, verify: bool, tree: Path | None = None) -> dict:
     result["verdict"] = verdict.get("status")
     if "verification" in report and "max_scallop_mm" in report["verification"]:
         result["max_scallop_mm"] = report["verification"]["max_scallop_mm"]
+    for name, data in (("report", report), ("timing", timing)):
+        if name in keep:
+            result[name] = data
     if child.returncode not in (0, 3):  # 3: the run finished with a failing verdict
         result["stderr_tail"] = stderr.strip().splitlines()[-3:]
     return result
@@ -121,18 +125,6 @@ def tree_commit(tree: Path) -> str:
     return done.stdout.strip() or tree.name
 
 
-def peer_ratio(name: str, wall: float) -> float | None:
-    """csfc's wall time over OpenCAMLib's on the same job, when a peer benchmark reports it."""
-    peer = HERE / "peer_ocl.py"
-    if not peer.exists() or name != "dome_ball":
-        return None
-    done = subprocess.run([sys.executable, str(peer), "--json"], capture_output=True, text=True)
-    try:
-        return wall / float(json.loads(done.stdout)["ocl_wall_s"])
-    except (ValueError, KeyError, TypeError):
-        return None
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", help="comma-separated job names (examples or " + ", ".join(HEAVY) + ")")
@@ -150,9 +142,6 @@ def main() -> None:
         best = min(runs, key=lambda r: r["wall_s"])
         best["walls_s"] = [r["wall_s"] for r in runs]
         best["cpus_s"] = [r["cpu_s"] for r in runs]
-        ratio = peer_ratio(name, best["wall_s"])
-        if ratio is not None:
-            best["ratio_to_opencamlib"] = round(ratio, 3)
         results[name] = best
         print(f"{name}: {best['wall_s']:.2f} s, peak {best['peak_rss_mb']} MB", file=sys.stderr, flush=True)
     print(
