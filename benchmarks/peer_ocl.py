@@ -16,8 +16,9 @@ The peer, step by step (the choices are documented where they are made):
   times ``cos`` of the largest surface slope across the feed over the region. On a
   plane with slope ``p`` along the feed and ``q`` across it, tracks ``d`` apart in
   plan are ``d sqrt((1 + p^2 + q^2) / (1 + p^2))`` apart on the plane, at most
-  ``d / cos(atan q)``, so this stepover meets ``h`` on every plane of the part; the
-  feed runs along x or y, whichever gives the shorter path.
+  ``d / cos(atan q)``, so this stepover meets ``h`` on every plane of the part (curvature
+  across the feed is not in it: a convex bend raises the scallop, a concave one lowers it);
+  the feed runs along x or y, whichever allows the larger stepover.
 * **Mesh** (:func:`mesh`): a (u, v) grid of the surface, interior vertices jittered by
   up to :data:`JITTER` of the spacing (as a CAD tessellation would be, and because
   OpenCAMLib is several times slower when mesh vertices line up with the sample
@@ -50,8 +51,9 @@ Run from the repository root (needs the benchmark extra: ``pip install -e '.[ben
     python benchmarks/peer_ocl.py [--jobs blade,dome_ball,saddle_ball] [--quick]
 
 ``--jobs`` takes built-in example names, names of ``benchmarks/jobs/*.toml`` or job
-file paths. ``--quick`` is a smoke run: the peer's mesh at 4 x the chord tolerance,
-its points twice as far apart, both verifications at twice the sample spacing.
+file paths. ``--quick`` is a smoke run: the peer's points twice as far apart, both
+verifications at twice the verifier's default sample spacing, no joint-space
+verification for csfc (the job must have no ``[verify]`` section).
 """
 
 from __future__ import annotations
@@ -77,7 +79,8 @@ JITTER = 0.2
 #: Threads of OpenCAMLib's BatchDropCutter (the machine's cores).
 THREADS = 2
 #: Share of the chord tolerance the straight moves between CL points may sag on the surface's
-#: sharpest bend (the rest is the mesh's).
+#: sharpest convex bend. The mesh may use the whole tolerance: its error peaks inside a triangle,
+#: the sag halfway between two points, and the verifier's gouge is their sum only where both meet.
 POINT_SAG_SHARE = 0.2
 #: Longest distance (mm) between CL points along a track.
 MAX_POINT_SPACING = 0.25
@@ -98,7 +101,7 @@ def stepover(h: float, r: float, slope_rad: float) -> float:
 
 def region_samples(surface, region, n: int = 201):
     """(u, v) of an ``n`` x ``n`` grid over the region's box, inside the region."""
-    u0, v0, u1, v1 = region.bounds if hasattr(region, "bounds") else region.polygon.bounds
+    u0, v0, u1, v1 = region.polygon.bounds
     U, V = np.meshgrid(np.linspace(u0, u1, n), np.linspace(v0, v1, n), indexing="ij")
     inside = region.contains(U, V)
     return U[inside], V[inside]
@@ -330,7 +333,8 @@ def plan(job, surface, region, quick: bool = False) -> dict:
     view = plan_view(surface, region)
     pad = edge_pad(surface, region, r)
     area = view.buffer(pad)
-    # Feeding along x the slope across the feed is dz/dy: choose the direction with the shorter path.
+    # Feeding along x the slope across the feed is dz/dy. The path is about (plan area) / stepover
+    # long either way, so the direction with the larger stepover gives the shorter one.
     options = {"x": stepover(h, r, np.arctan(sy.max())), "y": stepover(h, r, np.arctan(sx.max()))}
     feed = max(options, key=lambda k: (options[k], k == "x"))
     scale = 2.0 if quick else 1.0
@@ -510,11 +514,25 @@ def csfc(job_file: Path) -> dict:
         "verify_s": round(timing.get("verification.time_s", verify_s), 3),  # the CL path's, like the peer's
         "verify_stage_s": round(verify_s, 3),
         "exit_code": run["exit_code"],
-        "strategy": f"{report.get('grid', {}).get('generator')} + {report.get('path', {}).get('strategy')}",
+        "strategy": " + ".join(strategy(job_file)),
         **figures(report.get("verdict", {}), report.get("verification", {}), report.get("cl_path", {}),
                   report.get("machining_time", {})),
-        **({"stderr_tail": run["stderr_tail"]} if "stderr_tail" in run else {}),
+        # A run that stopped with an error (exit code 2) has no verdict: its error line is the reason.
+        # (Named by the job file's name alone: the folder is this machine's.)
+        **({"verdict": "error", "reasons": [line.replace(str(job_file.parent) + os.sep, "")
+                                            for line in run["stderr_tail"][-1:]]} if "stderr_tail" in run else {}),
     }
+
+
+def strategy(job_file: Path) -> tuple[str, str]:
+    """The job's grid generator and path strategy (csfc's defaults where it names none)."""
+    import tomllib
+
+    from csfc_core.contracts.job import section_default
+
+    raw = tomllib.loads(job_file.read_text(encoding="utf-8"))
+    return (raw.get("grid", {}).get("generator") or section_default("grid", "generator"),
+            raw.get("path", {}).get("strategy") or section_default("path", "strategy"))
 
 
 def ratios(ours: dict, theirs: dict) -> dict:
@@ -559,10 +577,11 @@ def main(argv: list[str] | None = None) -> int:
             if args.quick:
                 job_file = quick_job(job_file, Path(tmp))
             theirs = peer(job_file, args.quick)
+            print(json.dumps({name: {"opencamlib": theirs}}), file=sys.stderr, flush=True)  # kept if csfc fails
             ours = csfc(job_file)
         results[Path(name).stem] = {"csfc": ours, "opencamlib": theirs, "csfc_over_opencamlib": ratios(ours, theirs)}
-        print(f"{name}: csfc {ours['verdict']} {ours['cl_feed_length_mm']:.0f} mm, OpenCAMLib {theirs['verdict']} "
-              f"{theirs['cl_feed_length_mm']:.0f} mm", file=sys.stderr, flush=True)
+        print(f"{name}: csfc {ours['verdict']} {ours['cl_feed_length_mm']} mm (exit code {ours['exit_code']}), "
+              f"OpenCAMLib {theirs['verdict']} {theirs['cl_feed_length_mm']} mm", file=sys.stderr, flush=True)
     on = machine()
     print(json.dumps({"machine": on, "opencamlib": str(ocl.version()), "threads": THREADS, "quick": args.quick,
                       "command": "python benchmarks/peer_ocl.py" + (f" --jobs {args.jobs}" if args.jobs else "")

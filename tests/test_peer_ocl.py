@@ -271,8 +271,11 @@ strategy = "zigzag"
     assert ours["verdict"] == "pass" and theirs["verdict"] == "pass", theirs["reasons"]
     assert theirs["max_scallop_mm"] <= 0.055 and theirs["uncut_fraction"] == 0.0
     assert theirs["plan"]["mesh_chord_error_mm"] <= theirs["plan"]["chord_tolerance_mm"]
-    # The peer's zigzag is about area / stepover long (the part's area over the plan stepover, padded).
-    area = (16 + 2 * theirs["plan"]["edge_pad_mm"]) ** 2
-    assert theirs["cl_feed_length_mm"] == pytest.approx(area / theirs["plan"]["stepover_mm"], rel=0.1)
+    # In plan the zigzag over the padded square is n + 1 tracks and n links; the CL path climbs
+    # the bump, so it is a little longer than that.
+    side = 16 + 2 * theirs["plan"]["edge_pad_mm"]
+    n = np.ceil(side / theirs["plan"]["stepover_mm"])
+    in_plan = (n + 1) * side + side
+    assert in_plan <= theirs["cl_feed_length_mm"] <= 1.1 * in_plan
     assert ratio["cl_feed_length"] == pytest.approx(ours["cl_feed_length_mm"] / theirs["cl_feed_length_mm"], rel=1e-3)
     assert theirs["wall_s"] > 0 and theirs["peak_rss_mb"] > 0 and ours["machining_time_s"] > 0

@@ -61,3 +61,25 @@ def test_no_path_of_the_measuring_machine_is_on_the_page_or_in_the_artefact():
     for name in (performance_page.PAGE, performance_page.ARTEFACT):
         text = (DOCS / name).read_text(encoding="utf-8")
         assert not re.search("|".join(places), text), name
+
+
+def test_the_peer_section_is_every_peer_job_s_figures(artefact):
+    # docs/performance.md's "Peer: OpenCAMLib" is benchmarks/peer_ocl.py's runs, one per job.
+    runs = artefact["peer_ocl"]
+    jobs = {job: got for run in runs for job, got in run["jobs"].items()}
+    assert set(jobs) == set(performance_page.PEER_JOBS)
+    page = performance_page.render(artefact)
+    section = page[page.index("## Peer: OpenCAMLib"):page.index("## What changed")]
+    for job, got in jobs.items():
+        for side in ("csfc", "opencamlib"):
+            assert f"| {got[side]['cl_feed_length_mm']:.0f} |" in section
+        ratio = got["csfc"]["cl_feed_length_mm"] / got["opencamlib"]["cl_feed_length_mm"]
+        assert got["csfc_over_opencamlib"]["cl_feed_length"] == pytest.approx(ratio, abs=1e-3)
+        assert f"| {job} | {ratio:.3f} |" in section
+    # The sentences follow the figures: a peer twice as long makes csfc's path shorter.
+    moved = json.loads(json.dumps(artefact))
+    got = moved["peer_ocl"][0]["jobs"][next(iter(moved["peer_ocl"][0]["jobs"]))]
+    got["csfc_over_opencamlib"]["cl_feed_length"] = 0.5
+    assert "is shorter (50.0 %)" in performance_page.render(moved)
+    got["csfc_over_opencamlib"]["cl_feed_length"] = 1.25
+    assert "is longer (25.0 %)" in performance_page.render(moved)

@@ -6,7 +6,8 @@
 time, per stage, peak memory) on the older csfc source tree in ``DIR`` (*before*) and on
 this one (*after*), keeps their JSON in ``docs/measured/performance.json`` (the *artefact*)
 and writes ``docs/performance.md`` from it. ``--render`` only rewrites the page from the
-committed artefact. ``tests/test_performance_docs.py`` checks that the page is what
+committed artefact; ``--peer`` runs ``benchmarks/peer_ocl.py`` (csfc beside OpenCAMLib, one
+run per job) and replaces the artefact's ``peer_ocl`` runs with its figures, keeping the rest. ``tests/test_performance_docs.py`` checks that the page is what
 :func:`render` makes of the artefact.
 
 Every figure on the page is one of the artefact's; times are written as measured, with the
@@ -189,9 +190,117 @@ def _goal(a: dict[str, Any]) -> str:
             f"(grid {_s(c['stages_cpu_s'].get('grid'))} s, verification {_s(c['stages_cpu_s'].get('verify'))} s CPU) |")
 
 
+def _dome_goal(a: dict[str, Any]) -> str:
+    head = "| dome-kind ball job ≤ 0.1 × OpenCAMLib, ≤ 1 GB |"
+    for job, got, _ in _peer_jobs(a):
+        if job == "dome_ball":
+            ours, r = got["csfc"], got["csfc_over_opencamlib"]
+            if ours["verdict"] == "error":
+                return f"{head} not met: csfc stops with an error on the job (see Peer: OpenCAMLib) |"
+            met = r["wall"] <= 0.1 and ours["peak_rss_mb"] <= 1024
+            return (f"{head} {'met' if met else 'not met'}: {_s(r['wall'], 2)} × OpenCAMLib's wall time, "
+                    f"{_s(ours['peak_rss_mb'], 0)} MB (see Peer: OpenCAMLib) |")
+    return f"{head} job file in `benchmarks/jobs/dome_ball.toml`; not measured here (`benchmarks/peer_ocl.py`) |"
+
+
 def render(a: dict[str, Any]) -> str:
     """``docs/performance.md`` from the artefact: every figure on it comes from the measured runs."""
-    return "\n".join(_intro(a) + _results(a) + _changes_and_left(a)) + "\n"
+    return "\n".join(_intro(a) + _results(a) + _peer(a) + _changes_and_left(a)) + "\n"
+
+
+#: The jobs benchmarks/peer_ocl.py measures, in page order.
+PEER_JOBS = ("blade", "dome_ball", "saddle_ball")
+
+
+def _peer_jobs(a: dict[str, Any]) -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
+    """(job, its figures, the run's header) for every job of the artefact's peer runs."""
+    out = [(job, got, run) for run in a.get("peer_ocl", []) for job, got in run["jobs"].items()]
+    return sorted(out, key=lambda x: PEER_JOBS.index(x[0]) if x[0] in PEER_JOBS else len(PEER_JOBS))
+
+
+def _peer_tables(a: dict[str, Any]) -> list[str]:
+    lines = ["| job | side | verdict | max scallop (mm) | uncut (%) | max gouge (mm) | CL feed length (mm) "
+             "| machining time (s) | wall (s) | peak RSS (MB) | load at end |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for job, got, run in _peer_jobs(a):
+        for side, name in (("csfc", f"csfc ({got['csfc'].get('strategy')})"), ("opencamlib", "OpenCAMLib zigzag")):
+            x = got[side]
+            uncut = None if x.get("uncut_fraction") is None else 100.0 * x["uncut_fraction"]
+            lines.append(f"| {job} | {name} | {x['verdict']} | {_s(x.get('max_scallop_mm'), 4)} | {_s(uncut, 2)} "
+                         f"| {_s(x.get('max_gouge_mm'), 4)} | {_s(x.get('cl_feed_length_mm'), 0)} "
+                         f"| {_s(x.get('machining_time_s'), 0)} | {_s(x['wall_s'])} | {_s(x['peak_rss_mb'], 0)} "
+                         f"| {_s(run['machine'].get('load_average'))} |")
+    lines += ["", "csfc / OpenCAMLib:", "", "| job | CL feed length | machining time | wall time | peak RSS "
+              "| CL-path verification time |", "|---|---|---|---|---|---|"]
+    for job, got, _ in _peer_jobs(a):
+        r = got["csfc_over_opencamlib"]
+        lines.append(f"| {job} | {_s(r.get('cl_feed_length'), 3)} | {_s(r.get('machining_time'), 3)} "
+                     f"| {_s(r.get('wall'), 2)} | {_s(r.get('peak_rss'), 2)} | {_s(r.get('verify'), 2)} |")
+    lines += ["", "The peer's choices (from the job: the stepover's slope, the edge pad, the mesh's chord error; "
+              "its wall time split into meshing and the drop cutter):", "",
+              "| job | feed along | slope across the feed (deg) | stepover (mm) | edge pad (mm) | CL points (spacing mm) "
+              "| strokes | triangles | mesh chord error (mm) | meshing (s) | drop cutter (s) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for job, got, _ in _peer_jobs(a):
+        p = got["opencamlib"]["plan"]
+        lines.append(f"| {job} | {p['feed_along']} | {_s(p['max_slope_across_feed_deg'])} | {_s(p['stepover_mm'], 3)} "
+                     f"| {_s(p['edge_pad_mm'], 2)} | {p['cl_points']:,} ({_s(p['point_spacing_mm'], 3)}) "
+                     f"| {p['strokes']} | {p['triangles']:,} | {_s(p['mesh_chord_error_mm'], 5)} | {_s(p['mesh_s'])} "
+                     f"| {_s(p['drop_cutter_s'])} |")
+    return lines
+
+
+def _peer_findings(a: dict[str, Any]) -> list[str]:
+    """Where csfc wins and loses, read off the figures (so the sentences follow the runs)."""
+    out = []
+    for job, got, _ in _peer_jobs(a):
+        ours, theirs, r = got["csfc"], got["opencamlib"], got["csfc_over_opencamlib"]
+        length = r.get("cl_feed_length")
+        if ours["verdict"] == "error" or length is None:
+            reason = "; ".join(ours.get("reasons", [])) or "no report"
+            out.append(f"* **{job}**: csfc stops with an error and writes no program (`{reason}`), so nothing "
+                       f"is compared; the peer's path is {_s(theirs.get('cl_feed_length_mm'), 0)} mm "
+                       f"({theirs['verdict']}).")
+            continue
+        both = ours["verdict"] == "pass" and theirs["verdict"] == "pass"
+        shorter = ("shorter" if length < 1 else "longer") + f" ({100 * abs(1 - length):.1f} %)"
+        goal = "met" if both and length <= 0.92 else "not met"
+        out.append(f"* **{job}**: csfc's path is {shorter} than the peer's "
+                   f"({'both pass' if both else 'csfc ' + ours['verdict'] + ', peer ' + theirs['verdict']}); "
+                   f"issue 13's goal, 8 % shorter, is {goal}. Machining time {_s(r.get('machining_time'), 2)} x, "
+                   f"wall time {_s(r.get('wall'), 1)} x, peak RSS {_s(r.get('peak_rss'), 1)} x the peer's.")
+    return out
+
+
+def _peer(a: dict[str, Any]) -> list[str]:
+    """The peer benchmark: csfc beside an OpenCAMLib constant-stepover drop-cutter zigzag (issue 13)."""
+    if not a.get("peer_ocl"):
+        return []
+    versions = sorted({run["opencamlib"] for run in a["peer_ocl"]})
+    dates = sorted({run["machine"]["date"] for run in a["peer_ocl"]})
+    return [
+        "## Peer: OpenCAMLib", "",
+        "What a user would otherwise run on a ball-end job: the surface meshed (interior vertices jittered, "
+        "the spacing refined until the triangles are within the job's chord tolerance, the gouge the verifier "
+        "allows), and OpenCAMLib's `BatchDropCutter` (3 axes, vertical tool, 2 threads) on zigzag tracks at a "
+        "constant stepover, `2 sqrt(h (2r - h))` times the cosine of the largest slope across the feed (on a "
+        "plane, the scallop then stays within h), over the region's plan view grown by the edge pad "
+        "`r sin(largest slope on the boundary)` (a vertical ball touches a slope uphill of its centre). "
+        "Its CL points become a csfc tool path that csfc's verifier judges exactly like csfc's own. "
+        "`benchmarks/peer_ocl.py` documents every choice.", "",
+        "<!-- skip: next -->", "```console",
+        "$ pip install -e '.[bench]'                 # opencamlib",
+        "$ python benchmarks/peer_ocl.py              # blade, dome_ball, saddle_ball",
+        "$ python benchmarks/peer_ocl.py --jobs blade --quick",
+        "```", "",
+        f"Measured on {', '.join(dates)} with OpenCAMLib {', '.join(versions)}, on the machine above, each job's "
+        "two sides back to back (" + "; ".join(f"`{run['command']}`" for run in a["peer_ocl"]) + "). csfc's "
+        "wall time is its `csfc run` up to the programs (start-up included, the verify stage left out), its peak "
+        "RSS the process's after the post stage; the peer's are those of the process that loads the surface, "
+        "meshes it and runs OpenCAMLib. Machining times are csfc's estimate for both (csfc's path within its "
+        "machine's axis limits, the peer's as a 3-axis path). Each job's csfc side is the job's own strategy.", "",
+        *_peer_tables(a), "",
+        *_peer_findings(a), "",
+    ]
 
 
 def _intro(a: dict[str, Any]) -> list[str]:
@@ -295,7 +404,7 @@ def _changes_and_left(a: dict[str, Any]) -> list[str]:
         "| goal | now |", "|---|---|",
         _goal(a),
         "| `csfc compare` on Example 1 ≤ 60 s | not measured here (`docs/table1.md` records the last run's wall time) |",
-        "| dome-kind ball job ≤ 0.1 × OpenCAMLib, ≤ 1 GB | job file in `benchmarks/jobs/dome_ball.toml`; `benchmarks/peer_ocl.py` does not exist yet |",
+        _dome_goal(a),
         "| 10⁶ cells to path ≤ 10 s | not worked on |",
         "| B-spline face job ≤ 20 s | job file in `benchmarks/jobs/bspline_face.toml`; not measured here |",
         "| gouge check ≥ 10⁵ poses/s | not measured here |", "",
@@ -323,10 +432,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--before-tree", type=Path, help="the older csfc source tree to measure as 'before'")
     parser.add_argument("--repeat", type=int, default=2, help="alternating runs of each tree (default 2)")
     parser.add_argument("--render", action="store_true", help="only rewrite the page from the committed artefact")
+    parser.add_argument("--peer", action="store_true", help="measure only the OpenCAMLib peer benchmark "
+                        "(benchmarks/peer_ocl.py) into the committed artefact")
     args = parser.parse_args(argv)
     path = args.docs / ARTEFACT
     if args.render:
         artefact = json.loads(path.read_text(encoding="utf-8"))
+    elif args.peer:
+        artefact = json.loads(path.read_text(encoding="utf-8"))
+        artefact["peer_ocl"] = [_script("peer_ocl.py", "--jobs", job) for job in PEER_JOBS]
     else:
         if args.before_tree is None:
             parser.error("--before-tree DIR is needed to measure (or --render)")
