@@ -536,8 +536,10 @@ def strategy(job_file: Path) -> tuple[str, str]:
 
 
 def ratios(ours: dict, theirs: dict) -> dict:
-    """csfc / peer for every figure both have."""
+    """csfc / peer for every figure both have (none when csfc stopped with an error)."""
     out = {}
+    if ours.get("verdict") == "error":
+        return out
     for key in ("cl_feed_length_mm", "machining_time_s", "wall_s", "peak_rss_mb", "verify_s"):
         a, b = ours.get(key), theirs.get(key)
         if isinstance(a, (int, float)) and isinstance(b, (int, float)) and b > 0:

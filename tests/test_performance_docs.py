@@ -71,14 +71,17 @@ def test_the_peer_section_is_every_peer_job_s_figures(artefact):
     page = performance_page.render(artefact)
     section = page[page.index("## Peer: OpenCAMLib"):page.index("## What changed")]
     for job, got in jobs.items():
-        for side in ("csfc", "opencamlib"):
-            assert f"| {got[side]['cl_feed_length_mm']:.0f} |" in section
+        assert f"| {got['opencamlib']['cl_feed_length_mm']:.0f} |" in section
+        if got["csfc"]["verdict"] == "error":  # no program: its error is on the page, no ratio
+            assert got["csfc"]["reasons"][0] in section and f"| {job} | – |" in section
+            continue
+        assert f"| {got['csfc']['cl_feed_length_mm']:.0f} |" in section
         ratio = got["csfc"]["cl_feed_length_mm"] / got["opencamlib"]["cl_feed_length_mm"]
         assert got["csfc_over_opencamlib"]["cl_feed_length"] == pytest.approx(ratio, abs=1e-3)
         assert f"| {job} | {ratio:.3f} |" in section
     # The sentences follow the figures: a peer twice as long makes csfc's path shorter.
     moved = json.loads(json.dumps(artefact))
-    got = moved["peer_ocl"][0]["jobs"][next(iter(moved["peer_ocl"][0]["jobs"]))]
+    got = next(g for run in moved["peer_ocl"] for g in run["jobs"].values() if g["csfc"]["verdict"] != "error")
     got["csfc_over_opencamlib"]["cl_feed_length"] = 0.5
     assert "is shorter (50.0 %)" in performance_page.render(moved)
     got["csfc_over_opencamlib"]["cl_feed_length"] = 1.25

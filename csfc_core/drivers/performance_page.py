@@ -232,7 +232,7 @@ def _peer_tables(a: dict[str, Any]) -> list[str]:
     lines += ["", "csfc / OpenCAMLib:", "", "| job | CL feed length | machining time | wall time | peak RSS "
               "| CL-path verification time |", "|---|---|---|---|---|---|"]
     for job, got, _ in _peer_jobs(a):
-        r = got["csfc_over_opencamlib"]
+        r = {} if got["csfc"]["verdict"] == "error" else got["csfc_over_opencamlib"]
         lines.append(f"| {job} | {_s(r.get('cl_feed_length'), 3)} | {_s(r.get('machining_time'), 3)} "
                      f"| {_s(r.get('wall'), 2)} | {_s(r.get('peak_rss'), 2)} | {_s(r.get('verify'), 2)} |")
     lines += ["", "The peer's choices (from the job: the stepover's slope, the edge pad, the mesh's chord error; "
@@ -259,7 +259,7 @@ def _peer_findings(a: dict[str, Any]) -> list[str]:
             reason = "; ".join(ours.get("reasons", [])) or "no report"
             out.append(f"* **{job}**: csfc stops with an error and writes no program (`{reason}`), so nothing "
                        f"is compared; the peer's path is {_s(theirs.get('cl_feed_length_mm'), 0)} mm "
-                       f"({theirs['verdict']}).")
+                       f"({theirs['verdict']}{': ' + '; '.join(theirs['reasons']) if theirs.get('reasons') else ''}).")
             continue
         both = ours["verdict"] == "pass" and theirs["verdict"] == "pass"
         shorter = ("shorter" if length < 1 else "longer") + f" ({100 * abs(1 - length):.1f} %)"
@@ -300,6 +300,11 @@ def _peer(a: dict[str, Any]) -> list[str]:
         "machine's axis limits, the peer's as a 3-axis path). Each job's csfc side is the job's own strategy.", "",
         *_peer_tables(a), "",
         *_peer_findings(a), "",
+        "The stepover rule knows the slope, not the curvature: across a convex bend of radius R the scallop "
+        "of a ball of radius r grows by about (1/r + 1/R) / (1/r), so on a part with convex bends as tight as "
+        "the cutter's few radii the peer's constant stepover can leave more than h, and its verdict says so. "
+        "A run marked `--quick` has its points twice as far apart and both verifications at twice the sample "
+        "spacing (a smoke run, not the full benchmark).", "",
     ]
 
 
