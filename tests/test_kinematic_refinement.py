@@ -263,3 +263,20 @@ def test_a_sink_that_refinement_cannot_bring_within_the_gouge_tolerance_fails_na
     assert reason.startswith(f"kinematic error: the joint-interpolated tool sinks {sink:.4g} mm towards the surface, "
                              "over the gouge tolerance 0.001 mm, at point ")
     assert "u=0.25, v=0" in reason and "after 2 levels" in reason
+
+
+def test_a_ball_turned_about_its_centre_does_not_sink():
+    """The tool turns by 10 deg about y with its ball's centre fixed 2 mm above the origin (the tip
+    swings round it): measured at the centre, the ball's surface does not move; measured at the
+    tip with the radius as reach (a flat end's rule) the same motion would count as a sink."""
+    from csfc_core.stages.kinematic_error import motion_error
+
+    r, total = 2.0, np.radians(10.0)
+    turn = lambda s: total * s**2  # noqa: E731  (not uniform: off the blended axis in between)
+    centre = np.array([0.0, 0.0, r])
+    kin = TurningKinematics(lambda s: centre - r * np.column_stack([np.sin(turn(s)), 0 * s, np.cos(turn(s))]), turn)
+    n = np.array([[0.0, 0.0, 1.0]])
+    _, at_centre = motion_error(kin, *joint_segment(), samples=63, normals_a=n, normals_b=n, centre=r)
+    _, at_tip = motion_error(kin, *joint_segment(), samples=63, normals_a=n, normals_b=n, reach=r)
+    assert at_centre[0] == pytest.approx(0.0, abs=1e-12)
+    assert at_tip[0] > 1e-3

@@ -53,6 +53,7 @@ def kinematic_error(kin: Kinematics, joints_a: FloatArray, joints_b: FloatArray,
 def motion_error(
     kin: Kinematics, joints_a: FloatArray, joints_b: FloatArray, samples: int = 16,
     normals_a: FloatArray | None = None, normals_b: FloatArray | None = None, reach: float = 0.0, tcp: bool = False,
+    centre: float = 0.0,
 ) -> tuple[FloatArray, FloatArray]:
     """Per segment, the kinematic error (:func:`kinematic_error`) and how far the joint-interpolated
     tool may sink below the straight CL move towards the surface (mm).
@@ -64,7 +65,10 @@ def motion_error(
     angle of the tool axis from the straight move's axis there (the end axes
     blended linearly, as the verifier sweeps a move): a tool point ``reach``
     from the tip (a flat end's rim) turned by that angle moves by up to that
-    much. Without normals the sink is 0.
+    much. Without normals the sink is 0. ``centre`` moves the point whose
+    path is measured that far up the tool axis from the tip: the centre of a
+    ball end (``reach`` 0), whose surface a turn about it does not move, or
+    of a bull end's corner circle (``reach`` the circle's radius).
 
     With ``tcp`` the controller moves the tip on the straight segment itself
     (the error is 0) while the rotary axes still turn linearly: only the
@@ -91,6 +95,8 @@ def motion_error(
         dist[s : s + chunk] = np.linalg.norm(offset, axis=-1).max(axis=1)
         if normals_a is None or normals_b is None:
             continue
+        if centre:
+            offset, u = chord_projection(p + centre * k, pa + centre * ka, pb + centre * kb)
         na = np.where(np.isfinite(normals_a[s : s + chunk]), normals_a[s : s + chunk], ka)
         nb = np.where(np.isfinite(normals_b[s : s + chunk]), normals_b[s : s + chunk], kb)
         n = _unit(na[:, None, :] + u[..., None] * (nb - na)[:, None, :])
@@ -302,7 +308,8 @@ def limit_kinematic_error(
 ) -> tuple[Toolpath, FloatArray, dict[str, Any]]:
     """Insert points until joint interpolation stays within ``tolerance`` (mm) of the straight
     CL moves and, with ``gouge_tolerance``, sinks towards the surface by no more than
-    :data:`SINK_SHARE` of it (:func:`motion_error`, the cutter's radius as the reach of its axis).
+    :data:`SINK_SHARE` of it (:func:`motion_error`, measured at the centre of the cutter's corner
+    circle, its radius the reach of the axis's turn).
 
     Returns the refined path, its joints and a report. Machines with TCP
     control interpolate the tip in part coordinates: for them only the tool
@@ -322,7 +329,10 @@ def limit_kinematic_error(
         report.update(max_error_mm=0.0, segments_over_tolerance=0, levels=0,
                       **_held_report(singular_cone(kin, cutter, chord), held, desired.axes, path))
         return path, joints, report
-    reach = 0.0 if cutter is None else float(cutter.radius)
+    # The sink is measured at the corner circle's centre (a ball's centre, a flat end's tip) and the
+    # axis's turn moves the circle by up to its radius.
+    centre = 0.0 if cutter is None else min(float(cutter.corner_radius), float(cutter.radius))
+    reach = 0.0 if cutter is None else float(cutter.radius) - centre
     sink_limit = np.inf if gouge_tolerance is None else SINK_SHARE * gouge_tolerance
     added = 0
     levels = 0
@@ -331,7 +341,7 @@ def limit_kinematic_error(
         err, sink = np.zeros(len(path) - 1), np.zeros(len(path) - 1)
         normals = (path.normals[cutting], path.normals[cutting + 1]) if gouge_tolerance is not None else (None, None)
         err[cutting], sink[cutting] = motion_error(kin, joints[cutting], joints[cutting + 1], samples, *normals,
-                                                  reach=reach, tcp=tcp)
+                                                  reach=reach, tcp=tcp, centre=centre)
         bad = np.flatnonzero((err > REFINE_SHARE * tolerance) | (sink > sink_limit))
         if len(bad) == 0 or levels >= max_levels:
             break
