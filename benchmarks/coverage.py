@@ -14,6 +14,13 @@ cylinder, and the plates with one island of ``tests/test_coverage_holes.py``) an
 Run: ``python benchmarks/coverage.py [--jobs unimodal,pocket,blade,plane,cylinder,plate-round,plate-sharp]
 [--strategies zigzag,csfc,...]`` (the examples take about a minute each per strategy on 2 cores).
 Prints one JSON object; the goal is 0 uncut and <= 1.1 h in the band and the inner zone everywhere.
+
+``--matrix`` runs issue 12's test matrix instead (the jobs of ``tests/test_coverage_trimmed.py``):
+the plane, cylinder and saddle, each trimmed by a curved outer loop with one round island
+(``one-round``) or a round and a sharp-cornered one (``two-sharp``), flat and ball r = 3 mm,
+h = 0.2, on every grid x every strategy. Subsets: ``--surfaces``, ``--regions``, ``--cutters``,
+``--grids``, ``--strategies``. Cells are keyed ``surface/region/cutter/grid`` then strategy; with
+``--progress FILE`` each cell is also appended to FILE as one JSON line when it finishes.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ from csfc_core.drivers.pipeline import run_job
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from test_coverage import CASES, _job_text  # noqa: E402  (the tests' own jobs)
 from test_coverage_holes import ISLANDS, PLANE  # noqa: E402
+import test_coverage_trimmed as trimmed  # noqa: E402
 
 STRATEGIES = ["zigzag", "spiral", "hilbert", "adaptive-sfc", "csfc"]
 TEST_JOBS = {"plane": "plane-zigzag", "cylinder": "cylinder-zigzag"}
@@ -59,9 +67,11 @@ def job_texts(registry, names: list[str]) -> dict[str, str]:
     return texts
 
 
-def cell(registry, name: str, text: str, strategy: str) -> dict:
+def cell(registry, name: str, text: str, strategy: str, grid: str | None = None) -> dict:
     raw = tomllib.loads(text)
     raw["path"] = {"strategy": strategy}  # the job's path options belong to its own strategy
+    if grid is not None:
+        raw["grid"] = {"generator": grid}
     clock = time.perf_counter()
     try:
         job = validate_job(raw, source=f"{name}.toml", base_dir=Path("."), registry=registry, name=name)
@@ -80,6 +90,10 @@ def cell(registry, name: str, text: str, strategy: str) -> dict:
         "zones": zones,
         "judged_max_scallop_over_h": v["judged"]["max_scallop_mm"] / h,
         "holes_machined_samples": v.get("holes", {}).get("machined_samples", 0),
+        # where to look: the CL path's sharpest peak and deepest gouge, in (u, v)
+        "max_scallop_at_uv": v.get("max_scallop_at_uv"),
+        "max_gouge_mm": v.get("max_gouge_mm"),
+        "max_gouge_at_uv": v.get("max_gouge_at_uv"),
         "cl_feed_length_mm": report["cl_path"]["cutting_length_mm"],
         "cc_length_mm": report["path"]["cutting_length_mm"],
         # What finishing up to the boundary costs: the contour passes' CC length, and the spurs.
@@ -91,12 +105,52 @@ def cell(registry, name: str, text: str, strategy: str) -> dict:
     }
 
 
+def _subset(text: str, known: list[str], what: str) -> list[str]:
+    names = [n for n in text.split(",") if n]
+    unknown = sorted(set(names) - set(known))
+    if unknown:
+        raise SystemExit(f"unknown {what} {unknown}: choose from {known}")
+    return names
+
+
+def matrix(registry, args) -> dict:
+    """Issue 12's matrix: every surface x region x cutter x grid x strategy selected."""
+    strategies = _subset(args.strategies or ",".join(trimmed.STRATEGIES), trimmed.STRATEGIES, "strategies")
+    out: dict = {}
+    for surface in _subset(args.surfaces, list(trimmed.SURFACES), "surfaces"):
+        for region in _subset(args.regions, list(trimmed.REGIONS), "regions"):
+            for cutter in _subset(args.cutters, trimmed.CUTTERS, "cutters"):
+                text = trimmed.job_text(surface, region, cutter)
+                for grid in _subset(args.grids, trimmed.GRIDS, "grids"):
+                    key = f"{surface}/{region}/{cutter}/{grid}"
+                    for strategy in strategies:
+                        result = cell(registry, key, text, strategy, grid)
+                        out.setdefault(key, {})[strategy] = result
+                        if args.progress:
+                            with open(args.progress, "a") as fh:
+                                fh.write(json.dumps({"cell": key, "strategy": strategy, **result}, sort_keys=True) + "\n")
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", default="unimodal,pocket,blade,plane,cylinder,plate-round,plate-sharp")
-    parser.add_argument("--strategies", default=",".join(STRATEGIES))
+    parser.add_argument("--strategies", default="")
+    parser.add_argument("--matrix", action="store_true", help="issue 12's trimmed-region matrix instead of --jobs")
+    parser.add_argument("--surfaces", default=",".join(trimmed.SURFACES))
+    parser.add_argument("--regions", default=",".join(trimmed.REGIONS))
+    parser.add_argument("--cutters", default=",".join(trimmed.CUTTERS))
+    parser.add_argument("--grids", default=",".join(trimmed.GRIDS))
+    parser.add_argument("--progress", default="", help="append each matrix cell to this file as a JSON line")
     args = parser.parse_args()
     registry = default_registry()
+    if args.matrix:
+        out = matrix(registry, args)
+        passed = sum(c.get("verdict") == "pass" for cells in out.values() for c in cells.values())
+        total = sum(len(cells) for cells in out.values())
+        print(json.dumps({"cells": out, "passed": passed, "total": total}, indent=2, sort_keys=True))
+        return
+    args.strategies = args.strategies or ",".join(STRATEGIES)
     texts = job_texts(registry, [n for n in args.jobs.split(",") if n])
     out = {name: {s: cell(registry, name, text, s) for s in args.strategies.split(",") if s} for name, text in texts.items()}
     passed = sum(c.get("verdict") == "pass" for cells in out.values() for c in cells.values())
