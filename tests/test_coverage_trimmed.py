@@ -7,7 +7,7 @@ verdict: no judged sample (0.5 mm or more inside the region) uncut, the judged m
 1.1 h, no sample of an island machined. The full matrix (every grid x every strategy, both
 cutters) is ``benchmarks/coverage.py --matrix``; this file runs a slice of it that CI affords:
 each surface x job x strategy on the iso-parametric grid with one cutter (flat and ball
-alternating), and the harmonic and winslow grids for zigzag and csfc on the saddle.
+alternating), and the harmonic and winslow grids on the saddle (zigzag and csfc).
 """
 
 from __future__ import annotations
@@ -113,15 +113,17 @@ def _slice() -> list[tuple[str, str, str, str, str]]:
     On the iso-parametric grid every surface x strategy, the cutter alternating from strategy to
     strategy (and starting on the other one from surface to surface) and the region every two
     strategies, so each surface meets both regions and both cutters and each strategy both
-    cutters; then the adapted grids for zigzag and csfc on the saddle with two islands.
+    cutters; then the adapted grids on the saddle with two islands: harmonic zigzag (flat) and
+    winslow csfc (ball). 20 cells: 115 s (99 s user CPU) on a loaded 2-core machine; the rest of
+    the matrix is the benchmark's.
     """
     cells = []
     for i, surface in enumerate(SURFACES):
         for j, strategy in enumerate(STRATEGIES):
             region = list(REGIONS)[(i + j // 2) % 2]
             cells.append((surface, region, CUTTERS[(i + j) % 2], "iso-parametric", strategy))
-    for k, (grid, strategy) in enumerate((g, s) for g in ("harmonic", "winslow") for s in ("zigzag", "csfc")):
-        cells.append(("saddle", "two-sharp", CUTTERS[k % 2], grid, strategy))
+    cells.append(("saddle", "two-sharp", "flat", "harmonic", "zigzag"))
+    cells.append(("saddle", "two-sharp", "ball", "winslow", "csfc"))
     return cells
 
 
@@ -171,6 +173,7 @@ def test_the_slice_covers_every_surface_region_cutter_and_strategy():
     for strategy in STRATEGIES:
         assert {c[2] for c in cells if c[4] == strategy} == set(CUTTERS)
     assert {c[3] for c in cells} == set(GRIDS)
+    assert set(FAILING) <= set(cells)  # every mark belongs to a cell that runs
 
 
 def test_the_islands_lie_inside_the_outer_loop_with_room_for_the_tool():
