@@ -70,11 +70,11 @@ def test_the_rest_passes_leave_nothing_of_the_region_uncovered():
     assert plan is not None
     edge = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]], float)
     chains = [edge, *plan.passes]
-    before = rest_patches(req, chains, plan)
+    before = rest_patches(req, chains)
     assert before.area * 36.0**2 > 1.0  # mm^2: the plate's corners and beyond the island's band
     added = rest_passes(req, chains, plan)
     assert added
-    after = rest_patches(req, chains + added, plan)
+    after = rest_patches(req, chains + added)
     # What is left lies outside the pattern's zone (the band round the island, which only its
     # contour passes finish), not in it.
     assert shapely.intersection(after, plan.zone).area * 36.0**2 < 1e-3

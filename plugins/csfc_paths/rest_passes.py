@@ -85,7 +85,7 @@ def strip_cover(request: PathRequest, uv: FloatArray) -> shapely.Geometry:
     return shapely.union_all(np.concatenate(pieces))
 
 
-def rest_patches(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan) -> shapely.Geometry:
+def rest_patches(request: PathRequest, chains: Sequence[FloatArray]) -> shapely.Geometry:
     """What of the region (holes and their clearance left out) no chain's strip covers, slivers dropped."""
     scale = uv_per_mm(request)
     covered = shapely.union_all([strip_cover(request, uv) for uv in chains])
@@ -136,7 +136,7 @@ def rest_passes(request: PathRequest, chains: Sequence[FloatArray], plan: Bounda
     smooth = 0.05 * scale
     out: list[FloatArray] = []
     for _ in range(ROUNDS):
-        rest = shapely.intersection(rest_patches(request, list(chains) + out, plan), plan.zone)
+        rest = shapely.intersection(rest_patches(request, list(chains) + out), plan.zone)
         found = [line for patch in getattr(rest, "geoms", [rest]) if patch.geom_type == "Polygon" and not patch.is_empty
                  for line in _rings(patch, half, plan, smooth)]
         if not found:
