@@ -57,20 +57,28 @@ SLIVER_SHARE = 0.1
 _DISC = 16
 
 
-def strip_cover(request: PathRequest, uv: FloatArray) -> shapely.Geometry:
-    """The (u, v) area a chain of CC points ``uv`` finishes at the least: half its strip width
-    either side of every feed segment, a disc of that radius at every interior vertex."""
+def _segments(request: PathRequest, uv: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The chain's feed segments that move: starts, ends, (u, v) directions and half strip widths (mm)."""
     uv = np.asarray(uv, float)
-    if len(uv) < 2:
-        return Polygon()
     d = np.diff(uv, axis=0)
     moving = np.linalg.norm(d, axis=1) > 0
-    if not moving.any():
-        return Polygon()
     P, Q, d = uv[:-1][moving], uv[1:][moving], d[moving]
     mid = 0.5 * (P + Q)
     half = 0.5 * np.nan_to_num(np.asarray(request.strip.width_uv(mid[:, 0], mid[:, 1], d[:, 0], d[:, 1]), float))
-    normal = _in_surface_normals(request.surface, mid, d) * half[:, None]
+    return P, Q, d, half
+
+
+def strip_cover(request: PathRequest, uv: FloatArray) -> shapely.Geometry:
+    """The (u, v) area a chain of CC points ``uv`` finishes at the least: half its strip width
+    either side of every feed segment, a disc of that radius at every interior vertex."""
+    return _cover(request, *_segments(request, uv))
+
+
+def _cover(request: PathRequest, P: FloatArray, Q: FloatArray, d: FloatArray, half: FloatArray) -> shapely.Geometry:
+    """:func:`strip_cover` of a chain's :func:`_segments`."""
+    if not len(P):
+        return Polygon()
+    normal = _in_surface_normals(request.surface, 0.5 * (P + Q), d) * half[:, None]
     quads = shapely.polygons(np.stack([P - normal, Q - normal, Q + normal, P + normal], axis=1))
     pieces = [quads]
     if len(P) > 1:
@@ -85,33 +93,40 @@ def strip_cover(request: PathRequest, uv: FloatArray) -> shapely.Geometry:
     return shapely.union_all(np.concatenate(pieces))
 
 
+class _Covered:
+    """What the chains so far finish (:func:`strip_cover`'s union) and their narrowest half strip
+    (mm), grown chain by chain: each chain's widths are evaluated once."""
+
+    def __init__(self, request: PathRequest, chains: Sequence[FloatArray]):
+        self.request, self.area, self.half_mm = request, Polygon(), np.inf
+        self.add(chains)
+
+    def add(self, chains: Sequence[FloatArray]) -> None:
+        covers = []
+        for uv in chains:
+            P, Q, d, half = _segments(self.request, uv)
+            good = half[np.isfinite(half) & (half > 0)]
+            if good.size:
+                self.half_mm = min(self.half_mm, float(good.min()))
+            covers.append(_cover(self.request, P, Q, d, half))
+        self.area = shapely.union_all([self.area, *covers])
+
+    def rest(self) -> shapely.Geometry:
+        """What of the region (holes and their clearance left out) is not covered, slivers dropped."""
+        request = self.request
+        scale = uv_per_mm(request)
+        target = request.region.polygon
+        holes = [Polygon(h) for h in request.region.keep_out]
+        if holes:
+            target = target.difference(shapely.union_all(holes).buffer(HOLE_CLEARANCE_MM * scale))
+        rest = shapely.make_valid(target.difference(self.area))
+        thin = SLIVER_SHARE * (self.half_mm if np.isfinite(self.half_mm) else 0.0) * scale
+        return shapely.make_valid(rest.buffer(-thin).buffer(thin))
+
+
 def rest_patches(request: PathRequest, chains: Sequence[FloatArray]) -> shapely.Geometry:
     """What of the region (holes and their clearance left out) no chain's strip covers, slivers dropped."""
-    scale = uv_per_mm(request)
-    covered = shapely.union_all([strip_cover(request, uv) for uv in chains])
-    target = request.region.polygon
-    holes = [Polygon(h) for h in request.region.keep_out]
-    if holes:
-        target = target.difference(shapely.union_all(holes).buffer(HOLE_CLEARANCE_MM * scale))
-    rest = shapely.make_valid(target.difference(covered))
-    thin = SLIVER_SHARE * _narrowest_half(request, chains) * scale
-    return shapely.make_valid(rest.buffer(-thin).buffer(thin))
-
-
-def _narrowest_half(request: PathRequest, chains: Sequence[FloatArray]) -> float:
-    """The smallest half strip width (mm) over the chains' segments."""
-    halves = []
-    for uv in chains:
-        uv = np.asarray(uv, float)
-        d = np.diff(uv, axis=0)
-        keep = np.linalg.norm(d, axis=1) > 0
-        if keep.any():
-            mid = 0.5 * (uv[:-1][keep] + uv[1:][keep])
-            w = np.asarray(request.strip.width_uv(mid[:, 0], mid[:, 1], d[keep, 0], d[keep, 1]), float)
-            w = w[np.isfinite(w) & (w > 0)]
-            if w.size:
-                halves.append(0.5 * float(w.min()))
-    return min(halves, default=0.0)
+    return _Covered(request, chains).rest()
 
 
 def finish_rest(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan) -> list[tuple]:
@@ -132,16 +147,18 @@ def rest_passes(request: PathRequest, chains: Sequence[FloatArray], plan: Bounda
     corners (an inset's corners are round); those are found again and get passes of their own,
     up to :data:`ROUNDS` times."""
     scale = uv_per_mm(request)
-    half = _narrowest_half(request, chains) * scale
+    covered = _Covered(request, chains)
+    half = (covered.half_mm if np.isfinite(covered.half_mm) else 0.0) * scale  # the planned chains' narrowest
     smooth = 0.05 * scale
     out: list[FloatArray] = []
     for _ in range(ROUNDS):
-        rest = shapely.intersection(rest_patches(request, list(chains) + out), plan.zone)
+        rest = shapely.intersection(covered.rest(), plan.zone)
         found = [line for patch in getattr(rest, "geoms", [rest]) if patch.geom_type == "Polygon" and not patch.is_empty
                  for line in _rings(patch, half, plan, smooth)]
         if not found:
             break
         out += found
+        covered.add(found)
     return out
 
 
