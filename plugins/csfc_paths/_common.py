@@ -40,7 +40,7 @@ from csfc_core.contracts.interfaces import PathRequest
 from csfc_core.contracts.model import Grid, MoveKind, Toolpath
 from csfc_core.contracts.schema import Schema
 
-from .boundary_passes import boundary_plan, finish_boundaries
+from .boundary_passes import BoundaryPlan, boundary_plan, finish_boundaries
 from .rest_passes import finish_rest
 from .densify import densify_uv
 from .spurs import add_spurs
@@ -360,6 +360,11 @@ def _in_path_order(
     return parts, ranges
 
 
+#: :func:`assemble`'s ``plan`` when the strategy has not made the boundary plan (None is a plan:
+#: nothing to do at the boundary).
+PLAN_UNKNOWN = object()
+
+
 def assemble(
     request: PathRequest,
     chains: Sequence[Chain],
@@ -367,14 +372,17 @@ def assemble(
     strategy: str,
     safe_height: float,
     info: dict[str, Any] | None = None,
+    plan: BoundaryPlan | None | object = PLAN_UNKNOWN,
 ) -> Toolpath:
-    """Densify the chains, add air moves between them and build the Toolpath."""
+    """Densify the chains, add air moves between them and build the Toolpath. ``plan`` is the
+    region's :func:`~.boundary_passes.boundary_plan` when the strategy has made it already."""
     surface = request.surface
     chains = [c for c in chains if len(c.uv)]
     if not chains:
         raise InputError("the path strategy produced no CC point", source=request.source, field="path")
     chains, end_points = extend_cell_ends(request, chains)
-    plan = boundary_plan(request)
+    if plan is PLAN_UNKNOWN:
+        plan = boundary_plan(request)
     finished, boundary_info = finish_boundaries(request, [(c.uv, c.cells) for c in chains], plan)
     nodes = active_nodes(request.grid.active)
     spurred, spurs = add_spurs(request, finished, nodes, *((None, None) if plan is None else (plan.zone, plan.keep_out)))

@@ -82,7 +82,7 @@ from csfc_core.contracts.model import Toolpath
 from csfc_core.contracts.schema import NUMBER, STRING, Option, Schema
 
 from ._common import Chain, assemble, read_options, require_active
-from .boundary_passes import uv_per_mm
+from .boundary_passes import boundary_plan, uv_per_mm
 from .iso_scallop_links import Linker, clip_piece, clip_zone, link_tracks
 from .linking import SAFE_HEIGHT
 
@@ -495,11 +495,13 @@ class IsoScallopStrategy(PathStrategy):
         except InputError as err:
             raise err.located(source=request.source) from None
         half = info["narrowest_half_width_mm"]
-        zone, keep_out = clip_zone(request, half)
+        boundary = boundary_plan(request)
+        zone, keep_out = clip_zone(request, boundary, half)
         pieces = [(k, part) for k, parts in enumerate(found) for p in parts for part in clip_piece(p, zone)]
         mm = uv_per_mm(request)
         linker = Linker(request.surface, zone, keep_out, 1e-3 * half * mm)
         limit = np.full(len(found) + 1, LINK_WIDTHS * info["widest_step_mm"])
         chains = link_tracks(request.surface, pieces, linker, limit)
         info.update({"direction": opts["direction"], "track_pieces": len(pieces)})
-        return assemble(request, [Chain(uv=c) for c in chains], strategy=self.name, safe_height=opts["safe_height"], info=info)
+        return assemble(request, [Chain(uv=c) for c in chains], strategy=self.name, safe_height=opts["safe_height"], info=info,
+                        plan=boundary)

@@ -19,7 +19,7 @@ from shapely.geometry import LineString, Point, Polygon
 
 from csfc_core.contracts.interfaces import PathRequest
 
-from .boundary_passes import boundary_plan, trimmed, uv_per_mm
+from .boundary_passes import BoundaryPlan, trimmed, uv_per_mm
 
 FloatArray = NDArray[np.float64]
 
@@ -27,12 +27,14 @@ FloatArray = NDArray[np.float64]
 ZONE_INSET = 0.1
 
 
-def clip_zone(request: PathRequest, narrowest_half_mm: float) -> tuple[shapely.Geometry, shapely.Geometry | None]:
+def clip_zone(
+    request: PathRequest, plan: BoundaryPlan | None, narrowest_half_mm: float
+) -> tuple[shapely.Geometry, shapely.Geometry | None]:
     """Where the tracks may run: the region, or (holes, trimmed outer loop) the pattern's zone of
     :func:`~.boundary_passes.boundary_plan` shrunk by :data:`ZONE_INSET` of the narrowest half
     strip (so that no piece runs along a contour pass on the zone's edge), but not at the edges
-    of an untrimmed outer loop; and the keep-out no link may cross (None when there is none)."""
-    plan = boundary_plan(request)
+    of an untrimmed outer loop; and the keep-out no link may cross (None when there is none).
+    ``plan`` is the region's boundary plan."""
     if plan is None:
         return request.region.polygon, None
 
