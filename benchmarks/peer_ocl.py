@@ -429,8 +429,13 @@ def quick_job(job_file: Path, folder: Path) -> Path:
     raw = tomllib.loads(text)
     if "verify" in raw:
         raise SystemExit(f"error: {job_file}: verify: --quick sets the verify section itself")
-    r, h = float(raw["cutter"]["radius"]), float(raw["tolerance"]["scallop"])
-    default = min(0.25, 2.0 * np.sqrt(2.0 * r * h - h * h) / 6.0)  # the nbuffer verifier's default spacing
+    from csfc_core.contracts.model import Cutter
+    from csfc_core.stages.tool_solid import ToolSolid
+    from csfc_verify.verifier import default_spacing
+
+    cut = raw["cutter"]
+    cutter = Cutter(cut["kind"], radius=float(cut["radius"]), corner_radius=float(cut.get("corner_radius", 0.0)))
+    default = default_spacing(ToolSolid.from_cutter(cutter), float(raw["tolerance"]["scallop"]))
     out = folder / f"quick-{job_file.name}"
     out.write_text(text + f"\n[verify]\nspacing = {2.0 * default:.6g}\njoint_space = false\n", encoding="utf-8")
     for sibling in job_file.parent.iterdir():  # files the job may name (a DXF region)

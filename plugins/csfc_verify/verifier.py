@@ -130,7 +130,9 @@ def _weighted_quantile(values: FloatArray, weights: FloatArray, q: float) -> flo
     return float(values[order][min(at, values.size - 1)])
 
 
-def _default_spacing(solid: ToolSolid, h: float) -> float:
+def default_spacing(solid: ToolSolid, h: float) -> float:
+    """The sample spacing (mm) when ``[verify] spacing`` is not set: a sixth of the strip of the
+    cutter's corner radius (its radius for a flat end) at scallop ``h``, at most 0.25 mm."""
     rho = solid.corner_radius if solid.corner_radius > 0 else solid.radius
     w = 2.0 * np.sqrt(max(2.0 * rho * h - h * h, 1e-12))
     return float(min(0.25, w / 6.0))
@@ -216,7 +218,7 @@ def _prepare(request: VerifyRequest) -> _Job:
         raise InputError(f"must be > 0, got {h:g}", field="tolerance.scallop")
     tips, axes, kinds, orientation = _pose_arrays(request)
     solid = ToolSolid.from_cutter(request.cutter, length=opts["check_height"])
-    spacing = opts["spacing"] or _default_spacing(solid, h)
+    spacing = opts["spacing"] or default_spacing(solid, h)
     samples = sample_grid(request.surface, request.region, spacing, opts["max_samples"])
     if len(samples.points) == 0:
         raise InputError(f"has no surface sample at spacing {samples.spacing:g} mm", field="region")
