@@ -62,6 +62,8 @@ class FakeStrip:
     tangent plane.
     """
 
+    scallop = 0.1  # mm: the widths do not depend on it
+
     def __init__(self, surface: Surface, width: float | Callable = 2.0, direction=(1.0, 0.0, 0.0)):
         self.surface = surface
         self._width = width if callable(width) else (lambda u, v: np.full(np.shape(u), float(width)))
@@ -76,6 +78,21 @@ class FakeStrip:
 
     def width_uv(self, u, v, du, dv):
         return self._width(np.asarray(u, float), np.asarray(v, float))
+
+    def pass_width_uv(self, u, v, du, dv):
+        return self.width_uv(u, v, du, dv)
+
+    def footprint_outline(self, u, v, feed, directions: int = 32):
+        """A ball end's: the disc of half the strip width about the CC point."""
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        n = self.surface.normal(u, v)
+        f = np.broadcast_to(np.asarray(feed, float), n.shape)
+        t = f - np.einsum("...i,...i->...", f, n)[..., None] * n
+        t = t / np.linalg.norm(t, axis=-1, keepdims=True)
+        left = np.cross(n, t)
+        beta = 2 * np.pi * np.arange(directions) / directions
+        half = 0.5 * self._width(u, v)[..., None, None]
+        return half * (np.cos(beta)[:, None] * t[..., None, :] + np.sin(beta)[:, None] * left[..., None, :])
 
     def chord(self, uv_a, uv_b):
         a, b = np.asarray(uv_a, float), np.asarray(uv_b, float)

@@ -130,20 +130,14 @@ def _slice() -> list[tuple[str, str, str, str, str]]:
 #: Cells measured to fail (python benchmarks/coverage.py --matrix), with the verdict's reasons.
 #: They stay strict: a cell that starts passing must lose its mark.
 FAILING: dict[tuple[str, str, str, str, str], str] = {
-    ("plane", "two-sharp", "flat", "iso-parametric", "adaptive-sfc"):
-        "max scallop 0.7436 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack); 14 samples uncut (0.10 % of the judged area)",
     ("cylinder", "two-sharp", "flat", "iso-parametric", "csfc"):
-        "max scallop 0.7988 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack); 11 samples uncut (0.07 % of the judged area)",
-    ("cylinder", "two-sharp", "flat", "iso-parametric", "iso-scallop"):
-        "max scallop 0.7988 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack); 67 samples uncut (0.45 % of the judged area)",
+        "joint space: gouge 0.01043 mm deeper than the chord tolerance 0.01 mm",
     ("saddle", "one-round", "flat", "iso-parametric", "zigzag"):
-        "max scallop 0.7036 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack); 13 samples uncut (0.06 % of the judged area)",
+        "max scallop 0.2304 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack)",
     ("saddle", "two-sharp", "flat", "iso-parametric", "adaptive-sfc"):
-        "max scallop 0.8 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack); 74 samples uncut (0.33 % of the judged area)",
-    ("saddle", "one-round", "flat", "iso-parametric", "hilbert"):
-        "max scallop 0.7201 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack); 1 samples uncut (0.01 % of the judged area)",
+        "max scallop 0.7112 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack)",
     ("saddle", "two-sharp", "flat", "harmonic", "zigzag"):
-        "max scallop 0.8 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack); 72 samples uncut (0.32 % of the judged area)",
+        "max scallop 0.7112 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack)",
 }
 
 

@@ -148,6 +148,9 @@ class StripModel(Protocol):
     def width_uv(self, u: Any, v: Any, du: Any, dv: Any) -> FloatArray:
         """:meth:`width` for a feed given in parameter space, ``du Su + dv Sv``."""
 
+    def pass_width_uv(self, u: Any, v: Any, du: Any, dv: Any) -> FloatArray:
+        """:meth:`width_uv` as one pass cuts it: narrowed where the tool swept over the true surface cuts less."""
+
     def chord(self, uv_a: Any, uv_b: Any) -> FloatArray:
         """Distance in space between two parameter points, ``|S(b) - S(a)|``."""
 
@@ -159,6 +162,9 @@ class StripModel(Protocol):
 
     def footprint_trail(self, u: Any, v: Any) -> tuple[FloatArray, FloatArray]:
         """How far behind the CC point a pass's left and right strip edges are cut."""
+
+    def footprint_outline(self, u: Any, v: Any, feed: Any, directions: int = 32) -> FloatArray:
+        """``(..., directions, 3)`` tangent offsets from the CC point whose convex polygon holds a pass's footprint for ``feed``."""
 
     def best_direction(self, u: Any, v: Any, samples: int = 72) -> tuple[FloatArray, FloatArray]:
         """Unit feed giving the widest strip, and that width ``w_max``."""

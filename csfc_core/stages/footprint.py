@@ -49,6 +49,24 @@ _RADIAL = 48  # samples across the disc and down the corner
 _CHUNK = 256  # poses per batch (180 x 96 tool points each)
 
 
+#: The poses on which the footprint is evaluated: the lead rounded down to a step of 0.5 % (a
+#: smaller lead lengthens a flat end's footprint) and the concave curvature up to 1e-4 /mm (a
+#: surface 0.002 mm higher over a tool diameter of 6 mm), so that results stay upper bounds and a
+#: path's thousands of points share a few hundred poses.
+LEAD_RATIO = 1.005
+KAPPA_QUANTUM = 1e-4
+
+
+def _distinct(lead: FloatArray, tilt: FloatArray, kappa: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.intp]]:
+    """The distinct quantised poses of flat ``lead``, ``tilt``, ``kappa`` and, per input, its pose."""
+    tiny = np.radians(1e-3)
+    step = np.where(lead > tiny, np.floor(np.log(np.maximum(lead, tiny) / tiny) / np.log(LEAD_RATIO)), -1.0)
+    bend = np.ceil(np.maximum(kappa, 0.0) / KAPPA_QUANTUM)
+    keys, inverse = np.unique(np.stack([step, tilt, bend], axis=-1), axis=0, return_inverse=True)
+    lead_q = np.where(keys[:, 0] < 0, 0.0, tiny * LEAD_RATIO ** keys[:, 0])
+    return np.minimum(lead_q, np.max(lead, initial=0.0)), keys[:, 1], keys[:, 2] * KAPPA_QUANTUM, inverse.ravel()
+
+
 def _tool_points(ring: float, corner: float) -> tuple[FloatArray, FloatArray]:
     """Lower half of a torus-family tool in its own frame: radial distance from
     the axis and height above the tip, for every (angle, profile) sample."""
@@ -90,12 +108,12 @@ def footprint_reach(ring: float, corner: float, lead: ArrayLike, tilt: ArrayLike
     """
     lead, tilt, kappa = np.broadcast_arrays(*(np.asarray(a, float) for a in (lead, tilt, kappa)))
     shape = lead.shape
-    lead, tilt, kappa = lead.ravel(), tilt.ravel(), np.maximum(kappa.ravel(), 0.0)
+    lead, tilt, kappa, inverse = _distinct(lead.ravel(), tilt.ravel(), kappa.ravel())
     radial, height = _tool_points(ring, corner)
     out = np.empty(lead.size)
     for s in range(0, lead.size, _CHUNK):
         out[s : s + _CHUNK] = _reach_chunk(ring, corner, radial, height, lead[s : s + _CHUNK], tilt[s : s + _CHUNK], kappa[s : s + _CHUNK], scallop)
-    return (out + _spacing(ring, corner)).reshape(shape)
+    return (out[inverse] + _spacing(ring, corner)).reshape(shape)
 
 
 def _posed_points(ring, corner, radial, height, lead, tilt) -> list[FloatArray]:
@@ -140,7 +158,7 @@ def footprint_trail(ring: float, corner: float, lead: ArrayLike, tilt: ArrayLike
     """
     lead, tilt = np.broadcast_arrays(np.asarray(lead, float), np.asarray(tilt, float))
     shape = lead.shape
-    lead, tilt = lead.ravel(), tilt.ravel()
+    lead, tilt, _, inverse = _distinct(lead.ravel(), tilt.ravel(), np.zeros(lead.size))
     radial, height = _tool_points(ring, corner)
     left, right = np.empty(lead.size), np.empty(lead.size)
     for s in range(0, lead.size, _CHUNK):
@@ -149,4 +167,54 @@ def footprint_trail(ring: float, corner: float, lead: ArrayLike, tilt: ArrayLike
         rows = np.arange(len(x))
         left[s : s + _CHUNK] = -x[rows, np.argmax(np.where(inside, y, -np.inf), axis=1)]
         right[s : s + _CHUNK] = -x[rows, np.argmin(np.where(inside, y, np.inf), axis=1)]
-    return np.maximum(left, 0.0).reshape(shape), np.maximum(right, 0.0).reshape(shape)
+    return np.maximum(left[inverse], 0.0).reshape(shape), np.maximum(right[inverse], 0.0).reshape(shape)
+
+
+def footprint_outline(
+    ring: float, corner: float, lead: ArrayLike, tilt: ArrayLike, kappa: ArrayLike, scallop: float, directions: int = 32
+) -> FloatArray:
+    """The footprint's outline on the tangent plane, about the CC point (feed along +x, left +y).
+
+    For each of ``directions`` angles ``beta`` round the contact point, the
+    footprint's farthest point along ``(cos beta, sin beta)`` (its support
+    point), pushed that way by the sampling margin: the convex polygon
+    through them holds the footprint (of a tool posed as in
+    :func:`footprint_reach`, on a surface rising as ``kappa`` allows). A
+    path that knows its feed can keep this polygon off a keep-out loop,
+    where :func:`footprint_reach` has to allow for every feed.
+
+    Returns
+    -------
+    ndarray
+        ``(..., directions, 2)`` points (mm), ``...`` the broadcast shape of
+        ``lead``, ``tilt`` and ``kappa``.
+
+    A flat end r = 3 mm at a 1 degree lead on a plane with h = 0.2 mm: the
+    whole bottom disc is within h (it rises by 2 r sin(lead) = 0.1 mm), so the
+    outline is that disc, centred a radius behind the contact point:
+
+    >>> import numpy as np
+    >>> o = footprint_outline(3.0, 0.0, np.radians(1.0), 0.0, 0.0, 0.2, directions=4)
+    >>> np.round(o, 1).tolist()
+    [[0.1, 0.0], [-3.0, 3.1], [-6.1, 0.0], [-3.0, -3.1]]
+    """
+    lead, tilt, kappa = np.broadcast_arrays(*(np.asarray(a, float) for a in (lead, tilt, kappa)))
+    shape = lead.shape
+    lead, tilt, kappa, inverse = _distinct(lead.ravel(), tilt.ravel(), kappa.ravel())
+    radial, height = _tool_points(ring, corner)
+    beta = 2.0 * np.pi * np.arange(directions) / directions
+    margin = _spacing(ring, corner)
+    out = np.empty((lead.size, directions, 2))
+    for s in range(0, lead.size, _CHUNK):
+        n = len(lead[s : s + _CHUNK])
+        x, y, z = (p.reshape(n, -1) for p in _posed_points(ring, corner, radial, height, lead[s : s + _CHUNK], tilt[s : s + _CHUNK]))
+        inside = z - 0.5 * kappa[s : s + _CHUNK, None] * (x * x + y * y) <= scallop
+        rows = np.arange(n)
+        for k, b in enumerate(beta):
+            # The contact point (the origin) is always in the footprint: it touches the surface.
+            support = np.where(inside, x * np.cos(b) + y * np.sin(b), 0.0)
+            best = np.argmax(support, axis=1)
+            far = support[rows, best] > 0
+            out[s : s + _CHUNK, k, 0] = np.where(far, x[rows, best], 0.0) + margin * np.cos(b)
+            out[s : s + _CHUNK, k, 1] = np.where(far, y[rows, best], 0.0) + margin * np.sin(b)
+    return out[inverse].reshape(*shape, directions, 2)

@@ -58,7 +58,7 @@ from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.geometry import LocalGeometry, Surface
 
 from .batches import in_chunks as _in_chunks
-from .footprint import footprint_reach, footprint_trail
+from .footprint import footprint_outline, footprint_reach, footprint_trail
 
 if TYPE_CHECKING:  # pragma: no cover
     from csfc_core.contracts.interfaces import CutterModel
@@ -363,6 +363,21 @@ class ScallopStrip:
         wl, wr = self._halfwidths_from(g, feed, self._lead_from(g, u, v, feed))
         return (wl + wr,)
 
+    def pass_width_uv(self, u: ArrayLike, v: ArrayLike, du: ArrayLike, dv: ArrayLike) -> FloatArray:
+        """The strip one pass cuts for the feed ``du Su + dv Sv``: :meth:`width_uv`, narrowed by
+        the swept model's factor (:meth:`swept_factor`) where the job uses it, as
+        :meth:`spacing_limit` narrows the tracks' spacing. Passes placed by their own strip (contour
+        passes along a loop, rest passes) need it: the local model takes the curvature across the
+        feed only, and a flat end's disc, trailing the contact point, also meets the surface's bend
+        along the feed (on a saddle crossed along its convex direction it cuts up to a fifth less)."""
+        w = self.width_uv(u, v, du, dv)
+        if not self.swept:
+            return w
+        u, v, du, dv = np.broadcast_arrays(*(np.asarray(a, float) for a in (u, v, du, dv)))
+        g = self.geometry(u, v)
+        feed = du[..., None] * g.d.Su + dv[..., None] * g.d.Sv
+        return w * self.swept_factor(u, v, feed, g)
+
     def chord(self, uv_a: ArrayLike, uv_b: ArrayLike) -> FloatArray:
         """``W(n, m) = |S(a) - S(b)|`` (mm) for (..., 2) parameter arrays."""
         a, b = np.asarray(uv_a, float), np.asarray(uv_b, float)
@@ -439,6 +454,23 @@ class ScallopStrip:
         corner = float(cutter.corner_radius)
         left, right = footprint_trail(float(cutter.radius) - corner, corner, np.nan_to_num(lead), self.tilt_rad, self.scallop)
         return left, right
+
+    def footprint_outline(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike, directions: int = 32) -> FloatArray:
+        """The footprint of a pass fed along ``feed`` at (u, v): ``(..., directions, 3)``
+        offsets (mm) from the CC point in the tangent plane, the convex polygon through
+        which holds it (:func:`csfc_core.stages.footprint.footprint_outline`; the lead
+        as in :meth:`footprint_reach`). NaN where no gouge-free pose exists."""
+        u, v, feed = self._broadcast(u, v, feed)
+        g = self.geometry(u, v)
+        lead = self.local_lead(g, for_strip=False)
+        cutter = self.cutter.cutter
+        corner = float(cutter.corner_radius)
+        local = footprint_outline(float(cutter.radius) - corner, corner, np.nan_to_num(lead), self.tilt_rad, largest_curvature(g), self.scallop, directions)
+        t = feed - np.einsum("...i,...i->...", feed, g.n)[..., None] * g.n
+        t = t / np.linalg.norm(t, axis=-1, keepdims=True)
+        left = np.cross(g.n, t)
+        out = local[..., :1] * t[..., None, :] + local[..., 1:] * left[..., None, :]
+        return np.where(np.isfinite(lead)[..., None, None], out, np.nan)
 
     # ----------------------------------------------------------- best feed
     def best_direction(self, u: ArrayLike, v: ArrayLike, samples: int = 72) -> tuple[FloatArray, FloatArray]:

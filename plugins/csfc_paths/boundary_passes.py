@@ -22,9 +22,12 @@ and :func:`~._common.assemble` passes every strategy's chains through
   first at ``w/2`` (its strip's edge, where the scallop reaches h, meets the
   hole, so the hole is not finished), the last on the zone's edge ``D``, and
   as many between as keep neighbouring passes no more than a strip width
-  ``w`` apart. A pass is clipped where it would come nearer another hole
-  than that hole's reach.
-* **A contour pass along a trimmed outer loop**, at ``w/2``.
+  ``w`` apart (``w``: :meth:`StripModel.pass_width_uv`, the strip one pass
+  cuts). A pass is clipped where its own footprint, for its feed along the
+  loop, would meet another hole (:func:`footprint_clear`): it knows its feed,
+  so the any-feed reach that keeps the pattern off does not apply.
+* **A contour pass along a trimmed outer loop**, at ``w/2``, clipped where
+  its footprint would meet a hole.
 
 Distances are measured on the surface: each loop edge is subdivided to a
 quarter of the narrowest strip, each piece is offset along its in-surface
@@ -125,13 +128,13 @@ def _sample_loop(loop: FloatArray, request: PathRequest, *, hole: bool) -> _Loop
     surface, strip = request.surface, request.strip
     coarse = _resample(loop, surface, np.inf)
     tang0 = np.roll(coarse, -1, axis=0) - coarse
-    w0 = np.asarray(strip.width_uv(coarse[:, 0], coarse[:, 1], tang0[:, 0], tang0[:, 1]), float)
+    w0 = np.asarray(strip.pass_width_uv(coarse[:, 0], coarse[:, 1], tang0[:, 0], tang0[:, 1]), float)
     w0 = w0[np.isfinite(w0) & (w0 > 0)]
     step = 0.25 * float(w0.min()) if w0.size else 1.0
     P = _resample(loop, surface, step)
     tang = np.roll(P, -1, axis=0) - P
     mid = P + 0.5 * tang
-    half = 0.5 * _filled(np.asarray(strip.width_uv(mid[:, 0], mid[:, 1], tang[:, 0], tang[:, 1]), float), 2 * step)
+    half = 0.5 * _filled(np.asarray(strip.pass_width_uv(mid[:, 0], mid[:, 1], tang[:, 0], tang[:, 1]), float), 2 * step)
     normal = _in_surface_normals(surface, mid, tang)
     # n x t is the left or the right normal depending on the surface's orientation: point it into the region.
     region = request.region
@@ -240,6 +243,67 @@ def _lines(geom: shapely.Geometry, tol: float) -> list[FloatArray]:
     return out
 
 
+def footprint_clear(request: PathRequest, uv: FloatArray, obstacle: shapely.Geometry) -> NDArray[np.bool_]:
+    """Per reference point ``uv`` of a pass: does the tool's footprint keep off ``obstacle``?
+
+    The footprint is the pass's own (:meth:`StripModel.footprint_outline` for
+    the feed along the pass), not the any-feed disc of the reach: a pass that
+    feeds past a hole reaches it only across its feed. It is taken both ways
+    along the pass (the order of the passes is decided later) and led by
+    either side's trail (:func:`leading_cc_points`), as the convex hull of all
+    four, mapped to (u, v) to first order.
+    """
+    uv = np.asarray(uv, float)
+    ok = np.ones(len(uv), bool)
+    if obstacle is None or obstacle.is_empty or len(uv) < 2:
+        return ok
+    surface, strip = request.surface, request.strip
+    d = surface.derivatives(uv[:, 0], uv[:, 1], order=1)
+    t_uv = np.gradient(uv, axis=0)
+    feed = t_uv[:, :1] * d.Su + t_uv[:, 1:] * d.Sv
+    moving = np.linalg.norm(feed, axis=1) > 0
+    if not moving.any():
+        return ok
+    feed[~moving] = feed[moving][0]
+    n = surface.normal(uv[:, 0], uv[:, 1])
+    t = feed - np.einsum("ij,ij->i", feed, n)[:, None] * n
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    outline = np.asarray(strip.footprint_outline(uv[:, 0], uv[:, 1], feed), float)
+    left, right = (np.nan_to_num(np.asarray(a, float)) for a in strip.footprint_trail(uv[:, 0], uv[:, 1]))
+    offsets = np.concatenate(
+        [sign * (a[:, None, None] * t[:, None, :] + outline) for sign in (1.0, -1.0) for a in (left, right)], axis=1
+    )
+    k = offsets.shape[1]
+    steps = uv_step(np.repeat(d.Su[:, None, :], k, 1), np.repeat(d.Sv[:, None, :], k, 1), offsets)
+    pts = uv[:, None, :] + steps
+    good = np.isfinite(pts).all(axis=(1, 2))
+    hulls = shapely.convex_hull(shapely.multipoints(np.where(good[:, None, None], pts, uv[:, None, :])))
+    shapely.prepare(obstacle)
+    # No gouge-free pose (NaN footprint): nothing is known, keep the point off.
+    return good & ~shapely.intersects(obstacle, hulls)
+
+
+def clear_lines(request: PathRequest, lines: Sequence[FloatArray], obstacle: shapely.Geometry | None, step_uv: float) -> list[FloatArray]:
+    """The pieces of the polylines ``lines`` (every ``step_uv`` at most) along which
+    :func:`footprint_clear` holds; a closed line stays closed when it all does."""
+    if obstacle is None or obstacle.is_empty:
+        return list(lines)
+    out = []
+    for line in lines:
+        dense = shapely.get_coordinates(shapely.segmentize(shapely.linestrings(line), step_uv))
+        ok = footprint_clear(request, dense, obstacle)
+        if ok.all():
+            out.append(dense)
+            continue
+        closed = len(dense) > 2 and np.allclose(dense[0], dense[-1])
+        if closed:  # start at a blocked point, so that no clear run wraps round the seam
+            first = int(np.flatnonzero(~ok)[0])
+            dense, ok = np.vstack([dense[first:-1], dense[:first + 1]]), np.r_[ok[first:-1], ok[:first + 1]]
+        edges = np.flatnonzero(np.diff(np.r_[False, ok, False].astype(np.int8)))
+        out += [dense[a:b] for a, b in zip(edges[::2], edges[1::2]) if b - a >= 2]
+    return out
+
+
 def _outer_side(request: PathRequest, scale: float) -> tuple[shapely.Geometry, shapely.Geometry | None, float]:
     """Where the pattern may go with respect to the outer loop, the outer pass's
     line (None when the loop is not trimmed) and the smallest w/2 along it."""
@@ -275,13 +339,16 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
     keep = shapely.union_all([g[-1] for g in grown]) if grown else Polygon()
     zone = _without_slivers(shapely.make_valid(inner.difference(keep)), (half_min * scale) ** 2)
     passes, per_loop = [], []
+    # The contour passes know their feed, so each is kept off the islands by its own footprint
+    # (footprint_clear), not by the any-feed reach that keeps the pattern off.
+    islands = [Polygon(h) for h in holes]
+    step_uv = min(0.25 * half_min, 0.25) * scale
     if outer_line is not None:
-        passes += _lines(outer_line.difference(keep.buffer(-tol)) if holes else outer_line, smooth)
+        passes += clear_lines(request, _lines(outer_line, smooth), shapely.union_all(islands) if islands else None, step_uv)
         per_loop.append(len(passes))
     for k, rings in enumerate(grown):
-        others = shapely.union_all([g[-1] for m, g in enumerate(grown) if m != k]).buffer(-tol) if len(grown) > 1 else Polygon()
-        allowed = shapely.make_valid(inner.difference(others))
-        found = [p for ring in reversed(rings) for p in _lines(shapely.intersection(ring.exterior, allowed), smooth)]
+        others = shapely.union_all([h for m, h in enumerate(islands) if m != k]) if len(islands) > 1 else None
+        found = [p for ring in reversed(rings) for p in clear_lines(request, _lines(shapely.intersection(ring.exterior, inner), smooth), others, step_uv)]
         passes += found
         per_loop.append(len(found))
     keep_out = None

@@ -10,7 +10,7 @@ band) patches are left between the band's last pass and the pattern.
 
 This stage looks at the chains as they will be cut: each feed segment
 finishes, at the least, the strip of half its width ``w/2`` either side
-(the strip model's width across that segment's feed, measured on the surface
+(:meth:`StripModel.pass_width_uv` across that segment's feed, measured on the surface
 by the in-surface normal), and each interior vertex the disc of that radius.
 What of the region (holes and their clearance left out) that union misses,
 less slivers thinner than :data:`SLIVER_SHARE` of the narrowest half strip
@@ -64,7 +64,7 @@ def _segments(request: PathRequest, uv: FloatArray) -> tuple[FloatArray, FloatAr
     moving = np.linalg.norm(d, axis=1) > 0
     P, Q, d = uv[:-1][moving], uv[1:][moving], d[moving]
     mid = 0.5 * (P + Q)
-    half = 0.5 * np.nan_to_num(np.asarray(request.strip.width_uv(mid[:, 0], mid[:, 1], d[:, 0], d[:, 1]), float))
+    half = 0.5 * np.nan_to_num(np.asarray(request.strip.pass_width_uv(mid[:, 0], mid[:, 1], d[:, 0], d[:, 1]), float))
     return P, Q, d, half
 
 
