@@ -259,3 +259,21 @@ def test_a_trimmed_region_with_an_island_passes_its_verdict(tmp_path, cli, surfa
     assert report["verdict"]["status"] == "pass", report["verdict"]["reasons"]
     assert result.code == 0
     assert report["path"]["contour_passes"] >= 2  # the outer loop's and the island's
+
+
+def test_offsets_that_cycle_end_the_tracks_with_each_track_once():
+    """On the trimmed saddle with a flat end and the harmonic grid, the first track runs along the
+    curved outer loop; its offsets fold, their ends are carried to the box and stepped back, and
+    from some offset on the fronts repeat. The tracks end at the first repeated front (they used to
+    run to the guard and fail with "no end of the tracks"), and no track is emitted twice."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_coverage_trimmed import job_text
+
+    job, setup, grid = setup_of(job_text("saddle", "one-round", "flat", "harmonic", "iso-scallop"))
+    request = PathRequest(setup.surface, setup.region, grid, setup.strip, {}, source="job.toml")
+    found, info = iso_scallop.tracks(request, along_v=True, overlap=0.02)
+    assert info.get("cycle_stopped") is True
+    keys = [np.round(np.vstack(parts), 9).tobytes() for parts in found]
+    assert len(keys) == len(set(keys))

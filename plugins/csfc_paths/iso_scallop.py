@@ -42,7 +42,10 @@ is then regularised:
 * **resampled** every :data:`SPACING_FRACTION` of its narrowest strip on the surface.
 
 Tracks stop where the previous track's strip already reaches past the far
-edge of the region's bounding box; where the new track would lie beyond that
+edge of the region's bounding box, or where the offsets go round in a cycle
+(a front or a track met before: a first track along a curved trimmed loop
+folds, and its ends carried to the box step back; the rest passes and the
+verdict see to what the tracks left); where the new track would lie beyond that
 edge but the previous strip does not reach it, the new track's points are
 clamped onto the edge; a piece is carried on past its last needed point by
 the smoothing window. Each track is clipped to the region: to the zone of
@@ -346,7 +349,15 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
     widest = 0.0
     first = True
     guard = int(4 * np.ceil(_box_size_mm(surface, lo, hi) / max(narrowest, 1e-6))) + 8
+    seen: set[bytes] = set()  # the fronts and the tracks so far
     for _ in range(guard):
+        # A front met before: the offsets go round in a cycle (a track folded back onto its
+        # predecessors, its ends carried to the box and stepped back), and no later track is new.
+        key = np.round(front, 9).tobytes()
+        if key in seen:
+            info["cycle_stopped"] = True
+            break
+        seen.add(key)
         reach_pts = max(1, int(round(max(SMOOTHING_MM, SMOOTHING_WIDTHS * median_width) / spacing)))
         t, n = _tangents(surface, front, reach_pts)
         step_dir = sign * _unit(np.cross(n, t))
@@ -381,6 +392,11 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
         needed_run = maximum_filter1d(needed_old.astype(np.uint8), 2 * reach_pts + 1, mode="constant") > 0
         pieces = [clamped[a:b] for a, b in _true_runs(needed_run) if b - a >= 2]
         if pieces:
+            track = np.round(np.vstack(pieces), 9).tobytes()
+            if track in seen:  # the same track again (clamped onto the box's edge): a cycle too
+                info["cycle_stopped"] = True
+                break
+            seen.add(track)
             out.append(pieces)
             info["tracks"] += 1
         # The next front: the new track (unclamped), evenly resampled.
