@@ -64,7 +64,7 @@ def _distinct(lead: FloatArray, tilt: FloatArray, kappa: FloatArray) -> tuple[Fl
     bend = np.ceil(np.maximum(kappa, 0.0) / KAPPA_QUANTUM)
     keys, inverse = np.unique(np.stack([step, tilt, bend], axis=-1), axis=0, return_inverse=True)
     lead_q = np.where(keys[:, 0] < 0, 0.0, tiny * LEAD_RATIO ** keys[:, 0])
-    return np.minimum(lead_q, np.max(lead, initial=0.0)), keys[:, 1], keys[:, 2] * KAPPA_QUANTUM, inverse.ravel()
+    return lead_q, keys[:, 1], keys[:, 2] * KAPPA_QUANTUM, inverse.ravel()
 
 
 def _tool_points(ring: float, corner: float) -> tuple[FloatArray, FloatArray]:
