@@ -164,3 +164,31 @@ def test_on_a_saddle_a_pass_cuts_no_more_than_the_swept_tool():
     assert (0.5 * one <= np.minimum(wl, wr) + 0.02).all()
     plane = ScallopStrip(Plane(a=PLATE, b=PLATE, c=0.0, d=0.0), flat, 0.2, swept=True)
     assert plane.pass_width_uv(u, v, 0.0, 1.0) == pytest.approx(plane.width_uv(u, v, 0.0, 1.0))
+
+
+def test_a_move_across_an_island_keeps_its_parts_outside_the_keep_out():
+    """A zigzag track is one move from end to end: where it crosses an island's keep-out, the
+    parts before and after it stay (ending and starting on the keep-out's edge), not the whole
+    track dropped."""
+    from _paths_surfaces import FakeStrip
+    from csfc_paths.boundary_passes import boundary_plan, finish_boundaries
+
+    plane = Plane(a=PLATE, b=PLATE, c=0.0, d=0.0)
+    n = 24
+    island = [[0.45 + 0.17 * math.cos(2 * math.pi * k / n), 0.5 + 0.17 * math.sin(2 * math.pi * k / n)] for k in range(n)]
+    req = _plate(plane, [island], FakeStrip(plane, 4.0))
+    plan = boundary_plan(req)
+    track = np.array([[0.02, 0.5], [0.98, 0.5]])
+    out, info = finish_boundaries(req, [(track, np.array([[0, 0], [9, 0]]))], plan)
+    pieces = [uv for uv, _ in out[: len(out) - len(plan.passes)]]
+    assert info["chain_splits"] == 1 and len(pieces) == 2
+    (a, ca), (b, cb) = out[0], out[1]
+    np.testing.assert_allclose(a[0], track[0])
+    np.testing.assert_allclose(b[-1], track[1])
+    assert ca[0].tolist() == [0, 0] and cb[-1].tolist() == [9, 0]  # the grid's cells kept at the ends
+    inside = shapely.LineString(track).intersection(plan.keep_out).length
+    kept = sum(shapely.LineString(p).length for p in pieces)
+    assert kept == pytest.approx(shapely.LineString(track).length - inside, abs=1e-9)
+    for p in pieces:
+        assert not shapely.LineString(p).crosses(plan.keep_out)
+        assert shapely.LineString(p).intersection(plan.keep_out).length < 1e-9

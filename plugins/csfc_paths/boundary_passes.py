@@ -15,8 +15,8 @@ and :func:`~._common.assemble` passes every strategy's chains through
   trimmed outer loop (not an axis-aligned rectangle) is not keep-out; the
   pattern stays half a strip width ``w/2`` inside it. Pattern points outside
   the zone are moved to its nearest point, and a move that would still
-  cross a hole's zone (deeper than a tenth of ``w/2``) is cut: the chain is
-  split there (retract, rapid, plunge).
+  cross a hole's zone (deeper than a tenth of ``w/2``) is cut where it enters
+  and where it leaves it (retract, rapid, plunge), its parts outside kept.
 * **Contour passes round each hole.** The band between a hole and the
   zone is finished by passes that follow the hole, feeding along it: the
   first at ``w/2`` (its strip's edge, where the scallop reaches h, meets the
@@ -362,7 +362,12 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
 
 def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float):
     """One chain moved into the zone and split where a move crosses a hole's
-    keep-out: the pieces (uv, cells), the points moved and the cuts made."""
+    keep-out: the pieces (uv, cells), the points moved and the cuts made.
+
+    A move that crosses the keep-out keeps its parts outside it: the piece
+    before ends where the move enters, the piece after starts where it
+    leaves (a zigzag track is one long move from end to end, and cutting the
+    whole move dropped every track that passes an island)."""
     uv = np.asarray(chain_uv, float).copy()
     cells = None if cells is None else np.asarray(cells).copy()
     inside = shapely.intersects_xy(plan.zone.buffer(uv_tol), uv[:, 0], uv[:, 1])
@@ -373,17 +378,45 @@ def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float
         if cells is not None:
             cells[~inside] = -1
     ok = np.ones(max(len(uv) - 1, 0), bool)
+    moves = None
     if plan.keep_out is not None and len(uv) > 1:
-        ok = ~shapely.intersects(plan.keep_out, shapely.linestrings(np.stack([uv[:-1], uv[1:]], axis=1)))
-    pieces, start = [], 0
-    for k in np.r_[np.flatnonzero(~ok), len(uv) - 1]:
-        part = slice(start, k + 1)
+        moves = shapely.linestrings(np.stack([uv[:-1], uv[1:]], axis=1))
+        ok = ~shapely.intersects(plan.keep_out, moves)
+    no_cell = np.full(2, -1, dtype=np.int64) if cells is None or cells.ndim == 2 else -1
+    pieces: list[tuple[list, list]] = [([uv[0]], [None if cells is None else cells[0]])]
+    for k in range(len(uv) - 1):
+        if ok[k]:
+            pieces[-1][0].append(uv[k + 1])
+            pieces[-1][1].append(None if cells is None else cells[k + 1])
+            continue
+        outside = shapely.difference(moves[k], plan.keep_out)
+        d = uv[k + 1] - uv[k]
+        length2 = max(float(d @ d), 1e-300)
+        parts = sorted(
+            (tuple(float((c - uv[k]) @ d) / length2 for c in np.asarray(g.coords)[[0, -1]]), np.asarray(g.coords)[[0, -1]])
+            for g in getattr(outside, "geoms", [outside]) if g.geom_type == "LineString" and not g.is_empty
+        )
+        parts = [(sorted(t), c if t[0] <= t[1] else c[::-1]) for t, c in parts]
+        for m, (t, c) in enumerate(parts):
+            if m == 0 and t[0] <= 1e-9:  # the part leaving the last point: the piece runs on to the entry
+                pieces[-1][0].append(c[1])
+                pieces[-1][1].append(no_cell)
+                continue
+            pieces.append(([c[0], c[1]], [no_cell, no_cell]))
+        if parts and parts[-1][0][1] >= 1.0 - 1e-9 and len(parts[-1][1]):
+            # The part reaching the next point: that point continues the last piece.
+            pieces[-1][0][-1] = uv[k + 1]
+            pieces[-1][1][-1] = None if cells is None else cells[k + 1]
+        else:
+            pieces.append(([uv[k + 1]], [None if cells is None else cells[k + 1]]))
+    out = []
+    for pts, cs in pieces:
+        pts = np.asarray(pts, float)
         # Several CC points moved to one spot: keep one.
-        keep = np.r_[True, np.linalg.norm(np.diff(uv[part], axis=0), axis=1) > uv_tol]
+        keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > uv_tol]
         if keep.any():
-            pieces.append((uv[part][keep], None if cells is None else cells[part][keep]))
-        start = k + 1
-    return pieces, int((~inside).sum()), int((~ok).sum())
+            out.append((pts[keep], None if cells is None else np.asarray(cs)[keep]))
+    return out, int((~inside).sum()), int((~ok).sum())
 
 
 def _ordered_passes(passes: Sequence[FloatArray], here: FloatArray | None) -> list[FloatArray]:

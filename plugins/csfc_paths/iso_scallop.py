@@ -349,15 +349,16 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
     widest = 0.0
     first = True
     guard = int(4 * np.ceil(_box_size_mm(surface, lo, hi) / max(narrowest, 1e-6))) + 8
-    seen: set[bytes] = set()  # the fronts and the tracks so far
+    seen_fronts: set[bytes] = set()
+    seen_tracks: set[bytes] = set()
     for _ in range(guard):
         # A front met before: the offsets go round in a cycle (a track folded back onto its
         # predecessors, its ends carried to the box and stepped back), and no later track is new.
         key = np.round(front, 9).tobytes()
-        if key in seen:
+        if key in seen_fronts:
             info["cycle_stopped"] = True
             break
-        seen.add(key)
+        seen_fronts.add(key)
         reach_pts = max(1, int(round(max(SMOOTHING_MM, SMOOTHING_WIDTHS * median_width) / spacing)))
         t, n = _tangents(surface, front, reach_pts)
         step_dir = sign * _unit(np.cross(n, t))
@@ -393,10 +394,10 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
         pieces = [clamped[a:b] for a, b in _true_runs(needed_run) if b - a >= 2]
         if pieces:
             track = np.round(np.vstack(pieces), 9).tobytes()
-            if track in seen:  # the same track again (clamped onto the box's edge): a cycle too
+            if track in seen_tracks:  # the same track again (clamped onto the box's edge): a cycle too
                 info["cycle_stopped"] = True
                 break
-            seen.add(track)
+            seen_tracks.add(track)
             out.append(pieces)
             info["tracks"] += 1
         # The next front: the new track (unclamped), evenly resampled.
