@@ -349,16 +349,11 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
     widest = 0.0
     first = True
     guard = int(4 * np.ceil(_box_size_mm(surface, lo, hi) / max(narrowest, 1e-6))) + 8
-    seen_fronts: set[bytes] = set()
-    seen_tracks: set[bytes] = set()
+    seen_fronts, seen_tracks = set(), set()
     for _ in range(guard):
-        # A front met before: the offsets go round in a cycle (a track folded back onto its
-        # predecessors, its ends carried to the box and stepped back), and no later track is new.
-        key = np.round(front, 9).tobytes()
-        if key in seen_fronts:
+        if _repeats(seen_fronts, front):
             info["cycle_stopped"] = True
             break
-        seen_fronts.add(key)
         reach_pts = max(1, int(round(max(SMOOTHING_MM, SMOOTHING_WIDTHS * median_width) / spacing)))
         t, n = _tangents(surface, front, reach_pts)
         step_dir = sign * _unit(np.cross(n, t))
@@ -371,12 +366,8 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
         # Smoothed (a wavy track makes the next one wavier), then held within reach of this one.
         new = _held_to(surface, _smooth(new, reach_pts), surface.point(front[:, 0], front[:, 1]), distance, reach_pts)
         # Needed where the previous strip's edge has not yet passed the far edge.
-        if first:
-            needed_old = np.ones(len(front), bool)
-        else:
-            # The strip's edge: the face side's share of the step just taken.
-            edge, _ = walk(surface, front, step_dir, distance * face / np.maximum(face + back_new, 1e-12))
-            needed_old = np.all((edge > done_lo + 1e-12 * (hi - lo)) & (edge < done_hi - 1e-12 * (hi - lo)), axis=1)
+        needed_old = np.ones(len(front), bool) if first else _inside(
+            walk(surface, front, step_dir, distance * face / np.maximum(face + back_new, 1e-12))[0], done_lo, done_hi, hi - lo)
         if not needed_old.any():
             break
         new, needed_old = _unfolded(surface, front, new, needed_old, info)
@@ -385,19 +376,11 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
         if len(new) < 2:
             break
         needed_old = needed_old[source]
-        # Beyond the far edge but still needed: clamped onto it.
-        clamped = new.copy()
-        clamped[:, across] = np.clip(new[:, across], lo[across], hi[across])
-        # A piece that stops where the previous strip just reaches the far edge must carry on a
-        # little: its CC point ends there, and so does its strip.
-        needed_run = maximum_filter1d(needed_old.astype(np.uint8), 2 * reach_pts + 1, mode="constant") > 0
-        pieces = [clamped[a:b] for a, b in _true_runs(needed_run) if b - a >= 2]
+        pieces = _needed_pieces(new, needed_old, across, lo, hi, reach_pts)
         if pieces:
-            track = np.round(np.vstack(pieces), 9).tobytes()
-            if track in seen_tracks:  # the same track again (clamped onto the box's edge): a cycle too
+            if _repeats(seen_tracks, np.vstack(pieces)):  # the same track again (clamped onto the box's edge)
                 info["cycle_stopped"] = True
                 break
-            seen_tracks.add(track)
             out.append(pieces)
             info["tracks"] += 1
         # The next front: the new track (unclamped), evenly resampled.
@@ -411,6 +394,31 @@ def tracks(request: PathRequest, along_v: bool, overlap: float = 0.0) -> tuple[l
     info["widest_step_mm"] = widest
     info["narrowest_half_width_mm"] = narrowest
     return out, info
+
+
+def _repeats(seen: set, uv: FloatArray) -> bool:
+    """Has ``uv`` (to 1e-9) been seen before? It is remembered either way. A front or a track
+    met before means the offsets go round in a cycle (a track folded back onto its
+    predecessors, its ends carried to the box and stepped back): no later track is new."""
+    key = np.round(uv, 9).tobytes()
+    found = key in seen
+    seen.add(key)
+    return found
+
+
+def _inside(edge: FloatArray, done_lo: FloatArray, done_hi: FloatArray, size: FloatArray) -> np.ndarray:
+    """Per point of a strip's edge: still short of the far edge of the box (within rounding)?"""
+    return np.all((edge > done_lo + 1e-12 * size) & (edge < done_hi - 1e-12 * size), axis=1)
+
+
+def _needed_pieces(new: FloatArray, needed: np.ndarray, across: int, lo: FloatArray, hi: FloatArray, reach_pts: int) -> list[FloatArray]:
+    """The pieces of a new track that are needed. Beyond the far edge but still needed: clamped
+    onto it. A piece that stops where the previous strip just reaches the far edge carries on a
+    little: its CC point ends there, and so does its strip."""
+    clamped = new.copy()
+    clamped[:, across] = np.clip(new[:, across], lo[across], hi[across])
+    needed_run = maximum_filter1d(needed.astype(np.uint8), 2 * reach_pts + 1, mode="constant") > 0
+    return [clamped[a:b] for a, b in _true_runs(needed_run) if b - a >= 2]
 
 
 def _step_distance(request: PathRequest, facing, front, step_dir, t, face, back, first: bool):
