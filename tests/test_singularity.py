@@ -216,3 +216,77 @@ def test_a_winding_path_is_cut_and_unwound_in_the_air(tmp_path):
     assert a["uncut_samples"] == b["uncut_samples"]
     assert a["over_tolerance_fraction"] == pytest.approx(b["over_tolerance_fraction"], abs=1e-3)
     assert a["max_scallop_mm"] == pytest.approx(b["max_scallop_mm"], rel=0.02)
+
+
+def test_a_retract_inside_the_cone_does_not_turn_the_primary_axis():
+    """A feed enters the cone and the path retracts there (along the held tool axis), rapids across
+    and plunges back into the cone, leaving it 80 deg further round. The air moves do not stretch
+    the run: C is constant along the retract and the plunge (the tool axis is) and turns only in
+    the rapids, where a continuous axis is unwound (it used to turn along the retract's length,
+    where no unwinding happens, and an unwinding cut there only moved on along the retract)."""
+    kinds = ([MoveKind.RAPID, MoveKind.PLUNGE] + [MoveKind.FEED] * 4 + [MoveKind.RETRACT] * 3 + [MoveKind.RAPID] * 2
+             + [MoveKind.PLUNGE] * 3 + [MoveKind.FEED] * 4)
+    polar = np.array([5.0, 5.0, 5.0, 1.0, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 1.0, 5.0, 5.0])
+    azimuth = np.array([0.0] * 6 + [0.0] * 3 + [80.0] * 9)
+    axes = unit_axes(polar, azimuth)
+    z = np.array([9.0, 1.0, 0.0, 0, 0, 0, 1, 3, 9, 9, 9, 3, 1, 0, 0, 0, 0, 0])
+    x = np.array([0.0, 0, 0, 1, 2, 3, 3, 3, 3, 6, 6, 6, 6, 6, 7, 8, 9, 10])
+    tips = np.column_stack([x, np.zeros(len(x)), z])
+    path = toolpath_from(tips, axes, kinds)
+    kin = builtin_kinematics("xyzac-trt", singular_cone=3.0)
+    held_path, joints, held = solve_joints(path, kin)
+    assert held > 0
+    c = joints[:, 4]
+    kinds = np.asarray(kinds)
+    for kind in (MoveKind.RETRACT, MoveKind.PLUNGE):
+        moves = np.flatnonzero(kinds[1:] == kind) + 1  # moves ending at these points
+        np.testing.assert_allclose(c[moves], c[moves - 1], atol=1e-9)
+    assert np.abs(np.diff(c)[kinds[1:] == MoveKind.RAPID]).max() > 10.0  # the turn is made in the air
+    tips_fk, axes_fk = kin.forward(joints)
+    np.testing.assert_allclose(tips_fk, held_path.tips, atol=1e-9)
+    np.testing.assert_allclose(axes_fk, held_path.axes, atol=1e-9)
+
+
+#: A ripple dome (80 x 60 mm, 8 mm high) machined with a ball end along the tool normal (lead 0) on
+#: a harmonic grid and an adaptive SFC: the path keeps crossing the top, where the A/C table's C is
+#: undefined, and circles it, winding C. A scaled-down benchmarks/jobs/dome_ball.toml.
+DOME_JOB = """\
+[surface]
+kind = "expression"
+x = "80*u - 40"
+y = "60*v - 30"
+z = "8*(1 - ((80*u - 40)/50)**2 - ((60*v - 30)/40.02)**2) + 0.4*sin(0.5*(80*u - 40))*sin(0.5*(60*v - 30))"
+u = [0.0, 1.0]
+v = [0.0, 1.0]
+
+[cutter]
+kind = "ball"
+radius = 4.0
+
+[tolerance]
+scallop = 0.2
+
+[grid]
+generator = "harmonic"
+
+[path]
+strategy = "adaptive-sfc"
+
+[machine]
+model = "xyzac-trt"
+"""
+
+
+def test_the_written_dome_program_winds_c_within_one_turn():
+    """The dome's path winds C around the singular direction by several turns (the kinematics cuts
+    it for unwinding) and crosses the cone at links: the run succeeds (it used to fail with ``C ...
+    winds more than 1 turn(s)``), and in the written program C stays within one turn of its start,
+    unwinds only in G0 moves and turns by at most the machine's speed limit on any move."""
+    q, feed, axes, report = written_program(DOME_JOB)
+    c = q[:, 4]
+    assert report["windup"]["unwind_retracts"] >= 1
+    assert np.abs(c - c[0]).max() <= 360.0
+    step = np.abs(np.diff(c))
+    assert step[feed[1:]].max() < 90.0  # no spin and no unwinding while feeding
+    assert report["rotary"]["C"]["max_speed_deg_min"] <= report["rotary"]["C"]["limit_deg_min"] * (1 + 1e-9)
+    assert report["segments_over_tolerance"] == 0

@@ -337,11 +337,13 @@ def kinematics_stage(state: RunState) -> None:
 def refine_and_unwind(state: RunState, kin: Kinematics):
     """Kinematic refinement, first without a limit on the continuous axes' turns; where the refined
     path winds one past the machine's turns it is cut for unwinding (:mod:`csfc_core.stages.windup`),
-    the new entries get the job's approach and the path is refined again, now within the turns.
+    the new entries get the job's approach and the path is refined again. The first round that needs
+    no cut gives the path and its joints (they are checked against the turns: refining that path
+    once more would add points and move the held axes, and could wind it again).
     Returns the path, its joints, the refinement report and the windup report."""
     from csfc_core.stages.approach import add_approaches
     from csfc_core.stages.kinematic_error import _unlimited_turns, limit_kinematic_error
-    from csfc_core.stages.windup import continuous_columns, rapid_plane, unwind_at_cuts
+    from csfc_core.stages.windup import check_turns, continuous_columns, rapid_plane, unwind_at_cuts
 
     job = state.job
 
@@ -350,20 +352,25 @@ def refine_and_unwind(state: RunState, kin: Kinematics):
                                      cutter=state.cutter.cutter, chord=job.chord_tolerance,
                                      gouge_tolerance=job.gouge_tolerance)
 
-    path, added = state.path, 0
+    path, added, report, joints = state.path, 0, None, None
     windup: dict[str, Any] = {"unwind_retracts": 0, "approach_points_added": 0}
     for _ in range(UNWIND_ROUNDS if continuous_columns(kin)[0] else 0):
-        path, joints, first = _unlimited_turns(kin, lambda: refine(path))
-        added += first["points_added"]
+        path, joints, report = _unlimited_turns(kin, lambda: refine(path))
+        added += report["points_added"]
         path, entries, cut = unwind_at_cuts(path, joints, kin, rapid_z=rapid_plane(path, clearance(job)),
                                             lift=float(job["post"]["approach_height"]))
         if not len(entries):
             break
+        report = None
         path, entry_report = add_approaches(path, job["post"], job.chord_tolerance, only=entries)
         windup["unwind_retracts"] += cut["unwind_retracts"]
         windup["approach_points_added"] += entry_report["points_added"]
-    path, joints, report = refine(path)  # within the turns now, or the error that names the point
-    report["points_added"] += added
+    if report is None:  # no continuous axis, or the rounds ran out: within the turns, or the error naming the point
+        path, joints, report = refine(path)
+        report["points_added"] += added
+    else:
+        check_turns(joints, kin)
+        report["points_added"] = added
     return path, joints, report, windup
 
 

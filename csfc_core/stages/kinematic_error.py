@@ -189,8 +189,9 @@ def _insert_after(path: Toolpath, seg: NDArray[np.int_], rows: dict[str, FloatAr
 def solve_joints(
     path: Toolpath, kin: Kinematics, cutter: Cutter | None = None, chord: float | None = None
 ) -> tuple[Toolpath, FloatArray, int]:
-    """Joints of a CL path: the axes held near the singular direction (:mod:`csfc_core.stages.singularity`),
-    a continuous primary axis unwound in the cone's runs and at air moves. A ball end is re-tilted
+    """Joints of a CL path: the axes held near the singular direction (:mod:`csfc_core.stages.singularity`;
+    a run of the cone ends at an air move), a continuous primary axis unwound in the cone's runs and
+    at air moves. A ball end is re-tilted
     about its centre (it cuts the same sphere), any other cutter about its tip. The cone is
     :func:`singular_cone`. Returns the path with the tips and axes the machine takes, its joints
     and the number of poses whose axis was held."""
@@ -200,17 +201,17 @@ def solve_joints(
     if direction is None or cone <= 0:
         return path, kin.inverse(path.tips, path.axes, breaks=breaks), 0
     desired = path.axes
-    axes, held = hold_near_singular(path.tips, desired, direction, cone)
+    axes, held = hold_near_singular(path.tips, desired, direction, cone, breaks=breaks)
     if not held.any():
         return path, kin.inverse(path.tips, path.axes, breaks=breaks), 0
     primary = _continuous_primary(kin)
     if primary is not None:  # turn further where that unwinds it: measured without the limit of its turns
         joints = _unlimited_turns(kin, lambda: kin.inverse(_pivoted(path.tips, desired, axes, cutter), axes,
                                                            breaks=breaks))
-        inside, entry, exit_ = cone_runs(desired, direction, cone)
+        inside, entry, exit_ = cone_runs(desired, direction, cone, breaks)
         sense = _primary_sense(kin, direction)
-        half = unwinding_half_turns(np.radians(joints[:, primary]), entry, exit_, inside, sense)
-        axes, held = hold_near_singular(path.tips, desired, direction, cone, half_turns=half)
+        half = unwinding_half_turns(np.radians(joints[:, primary]), entry, exit_, inside, sense, breaks=breaks)
+        axes, held = hold_near_singular(path.tips, desired, direction, cone, half_turns=half, breaks=breaks)
     path = replace(path, axes=axes, tips=_pivoted(path.tips, desired, axes, cutter))
     return path, kin.inverse(path.tips, path.axes, breaks=breaks), int(held.sum())
 

@@ -113,6 +113,27 @@ def continuous_columns(kin) -> tuple[list[int], FloatArray]:
     return cols, np.array(reach, dtype=float)
 
 
+def check_turns(joints: FloatArray, kin) -> None:
+    """Raise :class:`~csfc_core.contracts.errors.InputError` naming the first point where a continuous
+    axis of ``joints`` (unwound at the rapids, as the kinematics solves them) is more than the
+    machine's turns from its start."""
+    from csfc_core.contracts.errors import InputError
+
+    cols, reach = continuous_columns(kin)
+    letters = list(getattr(kin, "letters", ()))
+    for col, most in zip(cols, reach.tolist()):
+        c = joints[:, col]
+        far = np.flatnonzero(np.abs(c - c[0]) > most + 1e-6)
+        if far.size:
+            k, letter = int(far[0]), letters[col - 3]
+            raise InputError(
+                f"point {k}: {letter} = {c[k]:.3f} deg winds more than {most / 360.0:g} turn(s) from its start "
+                f"{c[0]:.3f} deg on machine {kin.machine.name} (the path turns the tool axis around the "
+                f"{letter} axis; the machine file's turns of the {letter} axis allow more)",
+                field="machine",
+            )
+
+
 def unwind_at_cuts(
     path: Toolpath, joints: FloatArray, kin, *, rapid_z: float, lift: float
 ) -> tuple[Toolpath, NDArray[np.intp], dict[str, Any]]:
