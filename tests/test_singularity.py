@@ -290,3 +290,19 @@ def test_the_written_dome_program_winds_c_within_one_turn():
     assert step[feed[1:]].max() < 90.0  # no spin and no unwinding while feeding
     assert report["rotary"]["C"]["max_speed_deg_min"] <= report["rotary"]["C"]["limit_deg_min"] * (1 + 1e-9)
     assert report["segments_over_tolerance"] == 0
+
+
+def test_a_piece_wholly_inside_the_cone_holds_the_line_before_it():
+    """Rapids land inside the cone and leave a piece of the path with no pose outside it: its axes
+    stay finite and tilt on the line of the last exact pose before it (that pose's azimuth)."""
+    polar = np.array([10.0, 8.0, 1.0, 1.0, 1.0, 1.0, 8.0])
+    azimuth = np.array([30.0, 40.0, 100.0, 170.0, -60.0, 0.0, 0.0])
+    K = unit_axes(polar, azimuth)
+    tips = np.column_stack([np.arange(7.0), np.zeros(7), np.zeros(7)])
+    new, held = hold_near_singular(tips, K, np.array([0.0, 0.0, 1.0]), np.radians(2.0), breaks=np.array([2, 5]))
+    assert held.tolist() == [False, False, True, True, True, True, False]
+    assert np.isfinite(new).all()
+    line = np.degrees(np.arctan2(new[2:5, 1], new[2:5, 0]))
+    np.testing.assert_allclose(np.mod(line - 40.0 + 90.0, 180.0) - 90.0, 0.0, atol=1e-9)
+    # The pose at 5 starts a piece that has a pose outside: it holds that pose's line (azimuth 0).
+    assert abs(np.mod(np.degrees(np.arctan2(new[5, 1], new[5, 0])) + 90.0, 180.0) - 90.0) < 1e-9

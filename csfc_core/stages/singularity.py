@@ -131,7 +131,7 @@ def hold_near_singular(
     a_in = arc[np.maximum(entry, 0)]
     a_out = arc[np.minimum(exit_, len(K) - 1)]
     with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.where(both, (arc - a_in) / (a_out - a_in), 0.0)
+        s = np.where(both & (a_out > a_in), (arc - a_in) / (a_out - a_in), 0.0)  # a pose outside: its own line
     line = psi_in + turn * np.clip(s, 0.0, 1.0)
     line = _carry_unbounded(line, has_in | has_out, psi[0])
     u = np.cos(line)[:, None] * e1 + np.sin(line)[:, None] * e2
