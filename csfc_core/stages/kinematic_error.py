@@ -191,9 +191,8 @@ def solve_joints(
 ) -> tuple[Toolpath, FloatArray, int]:
     """Joints of a CL path: the axes held near the singular direction (:mod:`csfc_core.stages.singularity`;
     a run of the cone ends at an air move), a continuous primary axis unwound in the cone's runs and
-    at air moves. A ball end is re-tilted
-    about its centre (it cuts the same sphere), any other cutter about its tip. The cone is
-    :func:`singular_cone`. Returns the path with the tips and axes the machine takes, its joints
+    at air moves. A ball end is re-tilted about its centre (it cuts the same sphere), any other
+    cutter about its tip. The cone is :func:`singular_cone`. Returns the path with the tips and axes the machine takes, its joints
     and the number of poses whose axis was held."""
     direction = kin.singular_direction()
     cone = math.radians(singular_cone(kin, cutter, chord))
