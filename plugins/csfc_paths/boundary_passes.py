@@ -93,6 +93,7 @@ class BoundaryPlan:
     passes_per_loop: list[int]
     reach_mm: float
     step_mm: float  # spacing of the passes' reference points
+    half_mm: float = 0.0  # the narrowest half strip along the loops
 
 
 def _in_surface_normals(surface, uv: FloatArray, d_uv: FloatArray) -> FloatArray:
@@ -357,17 +358,19 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
         shapely.prepare(keep_out)
     shapely.prepare(zone)
     reach = max((float(lp.reach.max()) for lp in loops), default=0.0)
-    return BoundaryPlan(zone, keep_out, passes, per_loop, reach, min(0.25 * half_min, 0.25))
+    return BoundaryPlan(zone, keep_out, passes, per_loop, reach, min(0.25 * half_min, 0.25), half_min)
 
 
-def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float):
+def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float, short_uv: float = 0.0):
     """One chain moved into the zone and split where a move crosses a hole's
     keep-out: the pieces (uv, cells), the points moved and the cuts made.
 
     A move that crosses the keep-out keeps its parts outside it: the piece
     before ends where the move enters, the piece after starts where it
     leaves (a zigzag track is one long move from end to end, and cutting the
-    whole move dropped every track that passes an island)."""
+    whole move dropped every track that passes an island). A piece that the
+    cuts made, shorter than ``short_uv`` in (u, v), is dropped: a stub by the
+    keep-out, which the contour passes finish."""
     uv = np.asarray(chain_uv, float).copy()
     cells = None if cells is None else np.asarray(cells).copy()
     inside = shapely.intersects_xy(plan.zone.buffer(uv_tol), uv[:, 0], uv[:, 1])
@@ -384,6 +387,7 @@ def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float
         ok = ~shapely.intersects(plan.keep_out, moves)
     no_cell = np.full(2, -1, dtype=np.int64) if cells is None or cells.ndim == 2 else -1
     pieces: list[tuple[list, list]] = [([uv[0]], [None if cells is None else cells[0]])]
+    made = [False]  # per piece: did a cut make (start or end) it?
     for k in range(len(uv) - 1):
         if ok[k]:
             pieces[-1][0].append(uv[k + 1])
@@ -403,15 +407,20 @@ def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float
                 pieces[-1][1].append(no_cell)
                 continue
             pieces.append(([c[0], c[1]], [no_cell, no_cell]))
+            made.append(True)
+        made[-1] = True
         if parts and parts[-1][0][1] >= 1.0 - 1e-9 and len(parts[-1][1]):
             # The part reaching the next point: that point continues the last piece.
             pieces[-1][0][-1] = uv[k + 1]
             pieces[-1][1][-1] = None if cells is None else cells[k + 1]
         else:
             pieces.append(([uv[k + 1]], [None if cells is None else cells[k + 1]]))
+            made.append(True)
     out = []
-    for pts, cs in pieces:
+    for (pts, cs), cut in zip(pieces, made):
         pts = np.asarray(pts, float)
+        if cut and len(pieces) > 1 and np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() < short_uv:
+            continue
         # Several CC points moved to one spot: keep one.
         keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > uv_tol]
         if keep.any():
@@ -541,7 +550,7 @@ def finish_boundaries(request: PathRequest, chains: Sequence[tuple], plan: Bound
     uv_tol = 1e-9 * max(1.0, float(np.abs(np.asarray(request.region.bounds)).max()))
     out, moved, splits = [], 0, 0
     for uv, cells in chains:
-        pieces, m, s = _kept_in_zone(uv, cells, plan, uv_tol)
+        pieces, m, s = _kept_in_zone(uv, cells, plan, uv_tol, 2.0 * plan.half_mm * uv_per_mm(request))
         out += pieces
         moved, splits = moved + m, splits + s
     passes = _ordered_passes(plan.passes, out[-1][0][-1] if out else None)
