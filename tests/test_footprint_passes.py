@@ -192,3 +192,28 @@ def test_a_move_across_an_island_keeps_its_parts_outside_the_keep_out():
     for p in pieces:
         assert not shapely.LineString(p).crosses(plan.keep_out)
         assert shapely.LineString(p).intersection(plan.keep_out).length < 1e-9
+
+
+def test_a_stub_the_cuts_leave_by_the_keep_out_is_dropped():
+    """A chain whose middle point lies just off an island's keep-out, both its moves crossing it:
+    the piece left about that point (from where the first move leaves the keep-out to where the
+    second enters it) is shorter than a strip width, and is dropped; the contour passes finish
+    there. The parts at the chain's ends stay."""
+    from _paths_surfaces import FakeStrip
+    from csfc_paths.boundary_passes import boundary_plan, finish_boundaries
+
+    plane = Plane(a=PLATE, b=PLATE, c=0.0, d=0.0)
+    n = 24
+    island = [[0.45 + 0.17 * math.cos(2 * math.pi * k / n), 0.5 + 0.17 * math.sin(2 * math.pi * k / n)] for k in range(n)]
+    req = _plate(plane, [island], FakeStrip(plane, 4.0))
+    plan = boundary_plan(req)
+    top = max(y for x, y in shapely.get_coordinates(plan.keep_out.exterior) if abs(x - 0.45) < 0.01)
+    chain = np.array([[0.02, 0.5], [0.45, top + 0.2 / PLATE], [0.98, 0.5]])
+    moves = shapely.linestrings(np.stack([chain[:-1], chain[1:]], axis=1))
+    assert shapely.crosses(moves, plan.keep_out).all()
+    out, info = finish_boundaries(req, [(chain, None)], plan)
+    pieces = [uv for uv, _ in out[: len(out) - len(plan.passes)]]
+    assert info["chain_splits"] == 2 and len(pieces) == 2
+    np.testing.assert_allclose(pieces[0][0], chain[0])
+    np.testing.assert_allclose(pieces[1][-1], chain[-1])
+    assert min(np.linalg.norm(p - chain[1], axis=1).min() for p in pieces) > 1.0 / PLATE  # mm
