@@ -25,7 +25,7 @@ from csfc_core.stages.footprint import footprint_outline
 from csfc_core.stages.strip import ScallopStrip
 from csfc_cutters.ball import BallCutter
 from csfc_cutters.flat import FlatCutter
-from csfc_paths.boundary_passes import footprint_clear
+from csfc_paths.boundary_passes import finish_boundaries, footprint_clear
 
 R = 3.0
 
@@ -166,18 +166,23 @@ def test_on_a_saddle_a_pass_cuts_no_more_than_the_swept_tool():
     assert plane.pass_width_uv(u, v, 0.0, 1.0) == pytest.approx(plane.width_uv(u, v, 0.0, 1.0))
 
 
-def test_a_move_across_an_island_keeps_its_parts_outside_the_keep_out():
-    """A zigzag track is one move from end to end: where it crosses an island's keep-out, the
-    parts before and after it stay (ending and starting on the keep-out's edge), not the whole
-    track dropped."""
+def _round_island_plate():
+    """The 40 mm plate with a round island (radius 6.8 mm), a 4 mm strip, and its boundary plan."""
     from _paths_surfaces import FakeStrip
-    from csfc_paths.boundary_passes import boundary_plan, finish_boundaries
+    from csfc_paths.boundary_passes import boundary_plan
 
     plane = Plane(a=PLATE, b=PLATE, c=0.0, d=0.0)
     n = 24
     island = [[0.45 + 0.17 * math.cos(2 * math.pi * k / n), 0.5 + 0.17 * math.sin(2 * math.pi * k / n)] for k in range(n)]
     req = _plate(plane, [island], FakeStrip(plane, 4.0))
-    plan = boundary_plan(req)
+    return req, boundary_plan(req)
+
+
+def test_a_move_across_an_island_keeps_its_parts_outside_the_keep_out():
+    """A zigzag track is one move from end to end: where it crosses an island's keep-out, the
+    parts before and after it stay (ending and starting on the keep-out's edge), not the whole
+    track dropped."""
+    req, plan = _round_island_plate()
     track = np.array([[0.02, 0.5], [0.98, 0.5]])
     out, info = finish_boundaries(req, [(track, np.array([[0, 0], [9, 0]]))], plan)
     pieces = [uv for uv, _ in out[: len(out) - len(plan.passes)]]
@@ -199,14 +204,7 @@ def test_a_stub_the_cuts_leave_by_the_keep_out_is_dropped():
     the piece left about that point (from where the first move leaves the keep-out to where the
     second enters it) is shorter than a strip width, and is dropped; the contour passes finish
     there. The parts at the chain's ends stay."""
-    from _paths_surfaces import FakeStrip
-    from csfc_paths.boundary_passes import boundary_plan, finish_boundaries
-
-    plane = Plane(a=PLATE, b=PLATE, c=0.0, d=0.0)
-    n = 24
-    island = [[0.45 + 0.17 * math.cos(2 * math.pi * k / n), 0.5 + 0.17 * math.sin(2 * math.pi * k / n)] for k in range(n)]
-    req = _plate(plane, [island], FakeStrip(plane, 4.0))
-    plan = boundary_plan(req)
+    req, plan = _round_island_plate()
     top = max(y for x, y in shapely.get_coordinates(plan.keep_out.exterior) if abs(x - 0.45) < 0.01)
     chain = np.array([[0.02, 0.5], [0.45, top + 0.2 / PLATE], [0.98, 0.5]])
     moves = shapely.linestrings(np.stack([chain[:-1], chain[1:]], axis=1))

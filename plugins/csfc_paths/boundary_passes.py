@@ -396,11 +396,13 @@ def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float
         outside = shapely.difference(moves[k], plan.keep_out)
         d = uv[k + 1] - uv[k]
         length2 = max(float(d @ d), 1e-300)
-        parts = sorted(
-            (tuple(float((c - uv[k]) @ d) / length2 for c in np.asarray(g.coords)[[0, -1]]), np.asarray(g.coords)[[0, -1]])
-            for g in getattr(outside, "geoms", [outside]) if g.geom_type == "LineString" and not g.is_empty
-        )
-        parts = [(sorted(t), c if t[0] <= t[1] else c[::-1]) for t, c in parts]
+        parts = []  # (t at its start, t at its end) along the move, and its two end points
+        for g in getattr(outside, "geoms", [outside]):
+            if g.geom_type == "LineString" and not g.is_empty:
+                ends = np.asarray(g.coords)[[0, -1]]
+                t = (ends - uv[k]) @ d / length2
+                parts.append((sorted(t.tolist()), ends if t[0] <= t[1] else ends[::-1]))
+        parts.sort(key=lambda part: part[0][0])
         for m, (t, c) in enumerate(parts):
             if m == 0 and t[0] <= 1e-9:  # the part leaving the last point: the piece runs on to the entry
                 pieces[-1][0].append(c[1])
