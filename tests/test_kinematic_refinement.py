@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from _gcode import toolpath_from, unit_axes
 from csfc_core.contracts.model import Cutter, MoveKind, Poses, Toolpath
@@ -280,3 +282,83 @@ def test_a_ball_turned_about_its_centre_does_not_sink():
     _, at_tip = motion_error(kin, *joint_segment(), samples=63, normals_a=n, normals_b=n, reach=r)
     assert at_centre[0] == pytest.approx(0.0, abs=1e-12)
     assert at_tip[0] > 1e-3
+
+
+# ------------------------------------------------------------ a sideways slip on a curved surface
+def sideways(height):
+    """The tip leaves the chord from (0, 0, 0) to (10, 0, 0) by ``height sin(pi s)`` in y, along
+    the tangent plane of a surface whose normal is +z."""
+    return lambda s: np.column_stack([10.0 * s, height * np.sin(np.pi * s), np.zeros_like(s)])
+
+
+def test_a_sideways_slip_sinks_the_tool_by_the_bend_times_its_reach():
+    """Slipped 0.19 mm sideways on a surface of concave curvature 1/40 mm, a flat end r = 3 counts
+    a sink of (1/40) 0.19 (3 + 0.19 / 2) mm; on a flat surface (bend 0), or without a bend, none."""
+    from csfc_core.stages.kinematic_error import motion_error
+
+    kin = TurningKinematics(sideways(0.19))
+    n = np.array([[0.0, 0.0, 1.0]])
+    for bend, expected in [(1 / 40, 0.19 * (3.0 + 0.095) / 40), (0.0, 0.0)]:
+        err, sink = motion_error(kin, *joint_segment(), samples=63, normals_a=n, normals_b=n, reach=3.0,
+                                 bend=np.array([bend]))
+        assert err[0] == pytest.approx(0.19, rel=1e-3)
+        assert sink[0] == pytest.approx(expected, rel=1e-3, abs=1e-15)
+    assert motion_error(kin, *joint_segment(), samples=63, normals_a=n, normals_b=n, reach=3.0)[1][0] == 0.0
+
+
+def disc_penetration(R: float, r: float, lead: float, slip: float) -> float:
+    """How deep a flat end of radius ``r`` (its axis led by ``lead`` along a concave cylinder of
+    radius ``R``, the cylinder's axis along x, its lowest line through the origin) cuts into the
+    cylinder when its tip, at the origin when it touches, slips by ``slip`` along y (mm)."""
+    axis = np.array([np.sin(lead), 0.0, np.cos(lead)])
+    down = np.array([np.cos(lead), 0.0, -np.sin(lead)])  # in the disc's plane, towards its lowest rim point
+    centre = np.array([0.0, slip, 0.0]) - r * down
+    phi = np.linspace(0.0, 2 * np.pi, 1441)
+    rho = np.linspace(0.0, r, 121)[:, None, None]
+    points = centre + rho * (np.cos(phi)[:, None] * down + np.sin(phi)[:, None] * [0.0, 1.0, 0.0])
+    assert abs(float(np.dot(points[-1, 0] - centre, axis))) < 1e-12
+    y, z = points[..., 1], points[..., 2]
+    return float(np.max(R - np.sqrt(R**2 - np.minimum(y**2, R**2)) - z, initial=0.0))
+
+
+def least_clear_lead(R: float, r: float) -> float:
+    """The smallest lead at which the flat end clears the concave cylinder (bisection)."""
+    lo, hi = 0.0, 0.6
+    for _ in range(40):
+        lo, hi = ((lo + hi) / 2, hi) if disc_penetration(R, r, (lo + hi) / 2, 0.0) > 1e-12 else (lo, (lo + hi) / 2)
+    return hi
+
+
+@given(R=st.floats(15.0, 200.0), r=st.floats(1.0, 6.0), slip=st.floats(0.005, 0.3), extra=st.floats(0.0, 0.03))
+@settings(max_examples=25, deadline=None)
+def test_the_slip_term_bounds_what_a_flat_end_cuts_into_a_concave_cylinder(R, r, slip, extra):
+    """Independently of the formula: a flat end at (or just above) its least gouge-free lead on a
+    concave cylinder, slipped sideways, cuts in by no more than ``bend * slip * (r + slip / 2)``."""
+    lead = least_clear_lead(R, r) + extra
+    assert disc_penetration(R, r, lead, slip) <= slip * (r + slip / 2) / R
+
+
+def test_concave_bend_is_the_concave_curvature_and_nothing_where_the_surface_is_convex():
+    """A cylinder of radius 40 mm seen from inside: 1/40; from outside (normals flipped): 0; a saddle
+    with principal curvatures +-0.04 at its centre: 0.04 (its convex slope counts too); NaN in the air."""
+    from csfc_core.stages.kinematic_error import concave_bend
+    from csfc_surfaces.expression import ExpressionSurface
+
+    def path_on(surface, uv):
+        uv = np.asarray(uv, dtype=float)
+        path = toolpath_from(np.zeros((len(uv), 3)), np.tile([0.0, 0.0, 1.0], (len(uv), 1)),
+                             [MoveKind.FEED] * len(uv))
+        path.uv[:] = uv
+        on = np.all(np.isfinite(uv), axis=1)
+        path.normals[on] = surface.normal(uv[on, 0], uv[on, 1])
+        return path
+
+    for flip, expected in [(False, 1 / 40), (True, 0.0)]:
+        cylinder = ExpressionSurface(x="40*u", y="40*v", z="-sqrt(1600 - (40*u - 20)**2)", u=(0.0, 1.0), v=(0.0, 1.0),
+                                     flip_normal=flip)
+        bend = concave_bend(cylinder, path_on(cylinder, [[0.5, 0.5], [0.3, 0.1], [np.nan, np.nan]]))
+        assert bend[:2] == pytest.approx([expected, expected], rel=1e-6, abs=1e-12)
+        assert np.isnan(bend[2])
+    saddle = ExpressionSurface(x="40*u", y="40*v", z="0.02*((40*u - 20)**2 - (40*v - 20)**2)", u=(0.0, 1.0),
+                               v=(0.0, 1.0))
+    assert concave_bend(saddle, path_on(saddle, [[0.5, 0.5]]))[0] == pytest.approx(0.04, rel=1e-6)

@@ -342,7 +342,7 @@ def refine_and_unwind(state: RunState, kin: Kinematics):
     once more would add points and move the held axes, and could wind it again).
     Returns the path, its joints, the refinement report and the windup report."""
     from csfc_core.stages.approach import add_approaches
-    from csfc_core.stages.kinematic_error import _unlimited_turns, limit_kinematic_error
+    from csfc_core.stages.kinematic_error import _unlimited_turns, concave_bend, limit_kinematic_error
     from csfc_core.stages.windup import check_turns, continuous_columns, rapid_plane, unwind_at_cuts
 
     job = state.job
@@ -350,7 +350,8 @@ def refine_and_unwind(state: RunState, kin: Kinematics):
     def refine(path):
         return limit_kinematic_error(path, kin, state.orientation, job.kinematic_tolerance,
                                      cutter=state.cutter.cutter, chord=job.chord_tolerance,
-                                     gouge_tolerance=job.gouge_tolerance)
+                                     gouge_tolerance=job.gouge_tolerance,
+                                     bend=lambda p: concave_bend(state.surface, p))
 
     path, added, report, joints = state.path, 0, None, None
     windup: dict[str, Any] = {"unwind_retracts": 0, "approach_points_added": 0}

@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
+from csfc_core.contracts.geometry import Surface
 from csfc_core.contracts.interfaces import Kinematics, OrientationPolicy
 from csfc_core.contracts.model import Cutter, MoveKind, Toolpath, air_breaks
 from csfc_core.stages.singularity import cone_runs, hold_near_singular, unwinding_half_turns
@@ -53,7 +54,7 @@ def kinematic_error(kin: Kinematics, joints_a: FloatArray, joints_b: FloatArray,
 def motion_error(
     kin: Kinematics, joints_a: FloatArray, joints_b: FloatArray, samples: int = 16,
     normals_a: FloatArray | None = None, normals_b: FloatArray | None = None, reach: float = 0.0, tcp: bool = False,
-    centre: float = 0.0,
+    centre: float = 0.0, bend: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Per segment, the kinematic error (:func:`kinematic_error`) and how far the joint-interpolated
     tool may sink below the straight CL move towards the surface (mm).
@@ -69,6 +70,14 @@ def motion_error(
     path is measured that far up the tool axis from the tip: the centre of a
     ball end (``reach`` 0), whose surface a turn about it does not move, or
     of a bull end's corner circle (``reach`` the circle's radius).
+
+    ``bend`` (1/mm per segment, optional) adds what a sideways slip costs on a
+    curved surface: moved by ``e`` along the tangent plane, the tool meets the
+    surface ``reach`` from its contact point risen by about ``bend * reach * e``
+    (the slope of a surface of curvature ``bend`` there), plus ``bend e^2 / 2``
+    under the tip itself. On a concave cylinder of radius 40 mm a flat end r = 3
+    slipped 0.19 mm sideways sinks 0.014 mm into the surface, while its tip
+    stays on the tangent plane.
 
     With ``tcp`` the controller moves the tip on the straight segment itself
     (the error is 0) while the rotary axes still turn linearly: only the
@@ -100,7 +109,12 @@ def motion_error(
         na = np.where(np.isfinite(normals_a[s : s + chunk]), normals_a[s : s + chunk], ka)
         nb = np.where(np.isfinite(normals_b[s : s + chunk]), normals_b[s : s + chunk], kb)
         n = _unit(na[:, None, :] + u[..., None] * (nb - na)[:, None, :])
-        down = np.maximum(0.0, -np.einsum("isj,isj->is", offset, n))
+        normal = np.einsum("isj,isj->is", offset, n)
+        down = np.maximum(0.0, -normal)
+        if bend is not None:
+            b = bend[s : s + chunk, None]
+            slip = np.sqrt(np.maximum(np.einsum("isj,isj->is", offset, offset) - normal**2, 0.0))
+            down = down + b * slip * (reach + 0.5 * slip)
         # The straight move's axis where its tip is nearest: the end axes blended as the verifier does.
         planned = _unit(ka[:, None, :] + u[..., None] * (kb - ka)[:, None, :])
         turned = np.arccos(np.clip(np.einsum("isj,isj->is", k, planned), -1.0, 1.0))
@@ -305,11 +319,13 @@ SINK_SHARE = 0.3
 def limit_kinematic_error(
     path: Toolpath, kin: Kinematics, orienter: OrientationPolicy, tolerance: float, *, max_levels: int = 12,
     samples: int = 12, cutter: Cutter | None = None, chord: float | None = None, gouge_tolerance: float | None = None,
+    bend: Callable[[Toolpath], FloatArray] | None = None,
 ) -> tuple[Toolpath, FloatArray, dict[str, Any]]:
     """Insert points until joint interpolation stays within ``tolerance`` (mm) of the straight
     CL moves and, with ``gouge_tolerance``, sinks towards the surface by no more than
     :data:`SINK_SHARE` of it (:func:`motion_error`, measured at the centre of the cutter's corner
-    circle, its radius the reach of the axis's turn).
+    circle, its radius the reach of the axis's turn). ``bend`` gives, per point of a path, the
+    surface's concave curvature there (:func:`concave_bend`), so that a sideways slip counts too.
 
     Returns the refined path, its joints and a report. Machines with TCP
     control interpolate the tip in part coordinates: for them only the tool
@@ -340,8 +356,9 @@ def limit_kinematic_error(
         cutting = np.flatnonzero(path.kinds[1:] != MoveKind.RAPID)
         err, sink = np.zeros(len(path) - 1), np.zeros(len(path) - 1)
         normals = (path.normals[cutting], path.normals[cutting + 1]) if gouge_tolerance is not None else (None, None)
+        slope = None if bend is None or gouge_tolerance is None else _segment_bend(bend(path), cutting)
         err[cutting], sink[cutting] = motion_error(kin, joints[cutting], joints[cutting + 1], samples, *normals,
-                                                  reach=reach, tcp=tcp, centre=centre)
+                                                  reach=reach, tcp=tcp, centre=centre, bend=slope)
         bad = np.flatnonzero((err > REFINE_SHARE * tolerance) | (sink > sink_limit))
         if len(bad) == 0 or levels >= max_levels:
             break
@@ -370,6 +387,32 @@ def limit_kinematic_error(
             "tip_mm": [float(x) for x in path.tips[worst]],
         }
     return path, joints, report
+
+
+def _segment_bend(point_bend: FloatArray, cutting: NDArray[np.int64]) -> FloatArray:
+    """Per cutting move, the larger bend of its ends (a point in the air, NaN, counts as flat)."""
+    ends = np.nan_to_num(np.stack([point_bend[cutting], point_bend[cutting + 1]]), nan=0.0)
+    return ends.max(axis=0)
+
+
+def concave_bend(surface: Surface, path: Toolpath) -> FloatArray:
+    """Per point, the largest principal curvature (1/mm) where the surface is concave towards the
+    tool in some direction (0 where it is convex both ways, NaN in the air).
+
+    A slip along a convex surface lifts the tool off it, so only a concave direction can make the
+    slip sink the tool. The larger magnitude of the two curvatures is taken there (a saddle's
+    convex slope counts as well as its concave one).
+    """
+    out = np.full(len(path), np.nan)
+    on = np.all(np.isfinite(path.uv), axis=1)
+    if not on.any():
+        return out
+    u, v = path.uv[on, 0], path.uv[on, 1]
+    k1, k2, _, _ = surface.principal_curvatures(u, v)
+    side = np.sign(np.einsum("ij,ij->i", surface.normal(u, v), path.normals[on]))  # the tool's side
+    k1, k2 = side * k1, side * k2
+    out[on] = np.where(np.maximum(k1, k2) > 0, np.maximum(np.abs(k1), np.abs(k2)), 0.0)
+    return out
 
 
 def _held_report(cone: float, held: int, desired: FloatArray, path: Toolpath) -> dict[str, Any]:
