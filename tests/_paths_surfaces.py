@@ -82,6 +82,14 @@ class FakeStrip:
     def pass_width_uv(self, u, v, du, dv):
         return self.width_uv(u, v, du, dv)
 
+    def pass_halfwidths(self, u, v, feed):
+        return self.halfwidths(u, v, feed)
+
+    def edge_offset(self, u, v, feed, side, edge_kappa, clearance):
+        """A ball end's disc of half the strip width: beside the CC point, whatever the edge's bend."""
+        half = 0.5 * self._width(np.asarray(u, float), np.asarray(v, float))
+        return half + clearance, np.zeros_like(half)
+
     def footprint_outline(self, u, v, feed, directions: int = 32):
         """A ball end's: the disc of half the strip width about the CC point."""
         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))

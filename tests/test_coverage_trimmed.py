@@ -129,14 +129,7 @@ def _slice() -> list[tuple[str, str, str, str, str]]:
 
 #: Cells measured to fail (python benchmarks/coverage.py --matrix), with the verdict's reasons.
 #: They stay strict: a cell that starts passing must lose its mark.
-FAILING: dict[tuple[str, str, str, str, str], str] = {
-    ("saddle", "one-round", "flat", "iso-parametric", "zigzag"):
-        "max scallop 0.2304 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack)",
-    ("saddle", "two-sharp", "flat", "iso-parametric", "adaptive-sfc"):
-        "max scallop 0.7112 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack)",
-    ("saddle", "two-sharp", "flat", "harmonic", "zigzag"):
-        "max scallop 0.7112 mm over the limit 0.22 mm (tolerance 0.2 mm + sampling slack)",
-}
+FAILING: dict[tuple[str, str, str, str, str], str] = {}
 
 
 def _params():

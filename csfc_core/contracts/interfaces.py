@@ -151,6 +151,9 @@ class StripModel(Protocol):
     def pass_width_uv(self, u: Any, v: Any, du: Any, dv: Any) -> FloatArray:
         """:meth:`width_uv` as one pass cuts it: narrowed where the tool swept over the true surface cuts less."""
 
+    def pass_halfwidths(self, u: Any, v: Any, feed: Any) -> tuple[FloatArray, FloatArray]:
+        """Left and right widths one straight pass fed along ``feed`` (3-D, with its sense) cuts within h."""
+
     def chord(self, uv_a: Any, uv_b: Any) -> FloatArray:
         """Distance in space between two parameter points, ``|S(b) - S(a)|``."""
 
@@ -165,6 +168,9 @@ class StripModel(Protocol):
 
     def footprint_outline(self, u: Any, v: Any, feed: Any, directions: int = 32) -> FloatArray:
         """``(..., directions, 3)`` tangent offsets from the CC point whose convex polygon holds a pass's footprint for ``feed``."""
+
+    def edge_offset(self, u: Any, v: Any, feed: Any, side: Any, edge_kappa: Any, clearance: float) -> tuple[FloatArray, FloatArray]:
+        """How far from a boundary edge on ``side`` (+1 left) a pass fed along ``feed`` runs so that its footprint stops ``clearance`` short of it, and that footprint's trail."""
 
     def best_direction(self, u: Any, v: Any, samples: int = 72) -> tuple[FloatArray, FloatArray]:
         """Unit feed giving the widest strip, and that width ``w_max``."""

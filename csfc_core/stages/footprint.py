@@ -67,11 +67,11 @@ def _distinct(lead: FloatArray, tilt: FloatArray, kappa: FloatArray) -> tuple[Fl
     return lead_q, keys[:, 1], keys[:, 2] * KAPPA_QUANTUM, inverse.ravel()
 
 
-def _tool_points(ring: float, corner: float) -> tuple[FloatArray, FloatArray]:
+def _tool_points(ring: float, corner: float, samples: int = _RADIAL) -> tuple[FloatArray, FloatArray]:
     """Lower half of a torus-family tool in its own frame: radial distance from
     the axis and height above the tip, for every (angle, profile) sample."""
-    rho = np.linspace(0.0, ring, _RADIAL) if ring > 0 else np.zeros(1)
-    psi = np.linspace(0.5 * np.pi, 0.0, _RADIAL) if corner > 0 else np.zeros(0)
+    rho = np.linspace(0.0, ring, samples) if ring > 0 else np.zeros(1)
+    psi = np.linspace(0.5 * np.pi, 0.0, samples) if corner > 0 else np.zeros(0)
     radial = np.r_[rho, ring + corner * np.cos(psi)]
     height = np.r_[np.zeros_like(rho), corner * (1.0 - np.sin(psi))]
     return radial, height
@@ -116,7 +116,7 @@ def footprint_reach(ring: float, corner: float, lead: ArrayLike, tilt: ArrayLike
     return (out[inverse] + _spacing(ring, corner)).reshape(shape)
 
 
-def _posed_points(ring, corner, radial, height, lead, tilt) -> list[FloatArray]:
+def _posed_points(ring, corner, radial, height, lead, tilt, phi: FloatArray = _PHI) -> list[FloatArray]:
     """x, y, z (each (poses, 360, samples)) of the tool's lower half posed at the origin."""
     cl, sl, cw, sw = (x[:, None, None] for x in (np.cos(lead), np.sin(lead), np.cos(tilt), np.sin(tilt)))
     # Local frame: feed x, left y, normal z. e1 points from the axis to the
@@ -127,7 +127,7 @@ def _posed_points(ring, corner, radial, height, lead, tilt) -> list[FloatArray]:
     # The contact point is at the origin: tip = rc n - ring e1 - rc a (see the cutter models).
     n = np.array([0.0, 0.0, 1.0])
     tip = corner * n - ring * e1 - corner * axis
-    c, s = np.cos(_PHI)[None, :, None], np.sin(_PHI)[None, :, None]
+    c, s = np.cos(phi)[None, :, None], np.sin(phi)[None, :, None]
     r, z = radial[None, None, :], height[None, None, :]
     return [tip[..., k] + r * (c * e1[..., k] + s * e2[..., k]) + z * axis[..., k] for k in range(3)]
 
@@ -218,3 +218,122 @@ def footprint_outline(
             out[s : s + _CHUNK, k, 0] = np.where(far, x[rows, best], 0.0) + margin * np.cos(b)
             out[s : s + _CHUNK, k, 1] = np.where(far, y[rows, best], 0.0) + margin * np.sin(b)
     return out[inverse].reshape(*shape, directions, 2)
+
+
+def edge_offset(
+    ring: float, corner: float, lead: ArrayLike, tilt: ArrayLike, bend: tuple[ArrayLike, ArrayLike, ArrayLike],
+    scallop: float, edge_kappa: ArrayLike, clearance: float, side: ArrayLike,
+) -> tuple[FloatArray, FloatArray]:
+    """How far from a boundary edge a pass along it runs so that what it finishes stops
+    ``clearance`` short of the edge, and how far behind its contact point it cuts nearest.
+
+    The pass is fed along the edge (+x, left +y) with its CC points on the offset curve, the
+    boundary on the ``side`` (+1 left, -1 right). The footprint is every tool point (posed as
+    the cutter models pose it) within ``scallop`` of the local quadric surface
+    ``z = (kff x^2 + 2 kfl x y + kll y^2) / 2`` (``bend`` = (kff, kfl, kll), 1/mm, positive
+    where it bends towards the tool). The boundary is, locally, a circle of curvature
+    ``edge_kappa`` (1/mm; > 0 where it turns round the boundary's inside, as a convex island's
+    loop does; 0 straight), and the CC path runs on the concentric circle the offset away, so
+    the footprint sweeps round the same centre: a point ``y`` towards the boundary and ``x``
+    along the feed comes within ``sqrt((rho + o - y)^2 + x^2)`` of it (``rho = 1 / kappa``).
+    On a straight edge that is ``o - y``: the offset is the footprint's widest point plus the
+    clearance. Round a convex island a footprint that trails the contact point (a flat end at
+    a small lead) swings wide of it and must run nearer; inside a concave loop, further off.
+
+    Returns ``(offset, trail)`` (mm): the offset, and how far behind the CC point the
+    footprint's widest point towards the boundary is (its trail, which a pass must carry past a
+    corner). NaN where no tool point is within ``scallop``.
+
+    >>> import numpy as np
+    >>> o, a = edge_offset(0.0, 3.0, 0.0, 0.0, (0.0, 0.0, 0.0), 0.05, 0.0, 0.25, 1.0)
+    >>> round(float(o), 2), round(float(a), 2)   # a ball on a plane: sqrt(2 r h - h^2) + clearance
+    (0.8, 0.0)
+    """
+    lead, tilt, kff, kfl, kll, edge_kappa, side = np.broadcast_arrays(
+        *(np.asarray(a, float) for a in (lead, tilt, *bend, edge_kappa, side)))
+    shape = lead.shape
+    args = [a.ravel() for a in (lead, tilt, kff, kfl, kll, edge_kappa, side)]
+    radial, height = _tool_points(ring, corner, _EDGE_RADIAL)
+    offset, trail = np.empty(lead.size), np.empty(lead.size)
+    for s in range(0, lead.size, _EDGE_CHUNK):
+        chunk = [a[s : s + _EDGE_CHUNK] for a in args]
+        offset[s : s + _EDGE_CHUNK], trail[s : s + _EDGE_CHUNK] = _edge_chunk(ring, corner, radial, height, *chunk, scallop, clearance)
+    return offset.reshape(shape), trail.reshape(shape)
+
+
+#: Bisection steps of :func:`edge_offset` round a curved edge (the offset to 1e-6 of the tool's size).
+_EDGE_BISECT = 30
+#: :func:`edge_offset` samples the tool three times as densely across its profile, and 4/3 as densely round
+#: its axis, as the reach does: the offset is not padded by the sampling's spacing (it would move
+#: the pass off the edge as much as onto it), so it is measured finely (within about 0.03 mm).
+_EDGE_RADIAL = 3 * _RADIAL
+_EDGE_PHI = np.radians(np.arange(0.0, 360.0, 1.5))
+_EDGE_CHUNK = 16
+
+
+def _edge_chunk(ring, corner, radial, height, lead, tilt, kff, kfl, kll, kappa, side, h, clearance):
+    x, y, z = (p.reshape(len(lead), -1) for p in _posed_points(ring, corner, radial, height, lead, tilt, _EDGE_PHI))
+    y = y * side[:, None]  # towards the boundary
+    kfl = kfl * side  # the surface in the mirrored frame
+    surface = 0.5 * (kff[:, None] * x**2 + 2.0 * kfl[:, None] * x * y + kll[:, None] * y**2)
+    inside = z - surface <= h
+    rows = np.arange(len(lead))
+    widest = np.argmax(np.where(inside, y, -np.inf), axis=1)
+    y_max, x_at = y[rows, widest], x[rows, widest]
+    found = inside.any(axis=1)
+    offset = y_max + clearance
+    curved = found & (np.abs(kappa) * (ring + corner) > 1e-3)
+    if curved.any():
+        # Swept round a centre, the footprint comes nearest it (or, round a concave edge, goes
+        # farthest from it) at its upper envelope: the largest y over each strip of x.
+        xc, env = _upper_envelope(x[curved], np.where(inside[curved], y[curved], -np.inf))
+        offset[curved] = _curved_offset(xc, env, 1.0 / kappa[curved], clearance)
+    trail = np.maximum(-x_at, 0.0)
+    return np.where(found, offset, np.nan), np.where(found, trail, np.nan)
+
+
+#: Width (mm) of the strips of x over which :func:`_upper_envelope` takes the largest y.
+_ENVELOPE_BIN = 0.02
+
+
+def _upper_envelope(x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Per row, the largest ``y`` (-inf: none) in each strip of ``x`` :data:`_ENVELOPE_BIN` wide,
+    and the strip's x nearest the contact point (which only brings the footprint nearer the
+    centre it is swept round: the offset stays on the boundary's safe side)."""
+    lo = np.floor(np.min(x) / _ENVELOPE_BIN)
+    bins = (np.floor(x / _ENVELOPE_BIN) - lo).astype(np.intp)
+    count = int(bins.max()) + 1
+    env = np.full(len(x) * count, -np.inf)
+    some = np.isfinite(y)
+    key = (np.arange(len(x))[:, None] * count + bins)[some]
+    order = np.argsort(key, kind="stable")
+    key, values = key[order], y[some][order]
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    env[key[starts]] = np.maximum.reduceat(values, starts)
+    env = env.reshape(len(x), count)
+    edges = (lo + np.arange(count)) * _ENVELOPE_BIN
+    xc = np.where(edges + _ENVELOPE_BIN <= 0.0, edges + _ENVELOPE_BIN, np.where(edges >= 0.0, edges, 0.0))
+    return np.broadcast_to(xc, env.shape), np.where(np.isfinite(env), env, np.nan)
+
+
+def _curved_offset(x: FloatArray, y: FloatArray, rho: FloatArray, clearance: float) -> FloatArray:
+    """Per row, the offset ``o`` at which the footprint points ``(x, y)`` (NaN: none) swept round
+    a centre ``rho`` beyond the edge (negative: on the pass's side) come no nearer the edge than
+    ``clearance`` (bisection: the nearest approach grows with ``o``)."""
+    r = rho[:, None]
+    convex = r > 0
+
+    def margin(o: FloatArray) -> FloatArray:
+        o = o[:, None]
+        near = np.nanmin(np.hypot(r + o - y, x), axis=1) - (rho + clearance)  # centre inside the boundary
+        far = (-rho - clearance) - np.nanmax(np.hypot(-r - o + y, x), axis=1)  # centre on the pass's side
+        return np.where(convex[:, 0], near, far)
+
+    lo = -np.nanmax(np.abs(y), axis=1) - 1.0
+    hi = np.nanmax(y, axis=1) + clearance + np.nanmax(np.abs(x), axis=1) + 1.0
+    hi = np.where(convex[:, 0], hi, np.minimum(hi, -rho))
+    for _ in range(_EDGE_BISECT):
+        mid = 0.5 * (lo + hi)
+        ok = margin(mid) >= 0
+        lo, hi = np.where(ok, lo, mid), np.where(ok, mid, hi)
+    return hi

@@ -58,7 +58,7 @@ from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.geometry import LocalGeometry, Surface
 
 from .batches import in_chunks as _in_chunks
-from .footprint import footprint_outline, footprint_reach, footprint_trail
+from .footprint import edge_offset, footprint_outline, footprint_reach, footprint_trail
 
 if TYPE_CHECKING:  # pragma: no cover
     from csfc_core.contracts.interfaces import CutterModel
@@ -378,6 +378,21 @@ class ScallopStrip:
         feed = du[..., None] * g.d.Su + dv[..., None] * g.d.Sv
         return w * self.swept_factor(u, v, feed, g)
 
+    def pass_halfwidths(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Left (``n x feed``) and right half widths (mm) that one straight pass fed along the 3-D
+        ``feed`` cuts within h: the swept tool's (:func:`csfc_core.stages.swept_strip.swept_halfwidths`)
+        where the job uses the swept model, else :meth:`halfwidths`. They depend on the sense of
+        the feed: reversed, a flat end's disc trails over the other side of the bend (on the
+        saddle of the trimmed-region tests, up to 0.9 mm apart on the same side)."""
+        if not self.swept:
+            return self.halfwidths(u, v, feed)
+        from csfc_core.stages.swept_strip import swept_halfwidths, tangent_frame
+
+        u, v, feed = self._broadcast(u, v, feed)
+        self._ensure_lead_field()
+        e_u, e_v = tangent_frame(self.geometry(u, v))
+        return swept_halfwidths(self, u, v, np.arctan2(_dot(feed, e_v), _dot(feed, e_u)))
+
     def chord(self, uv_a: ArrayLike, uv_b: ArrayLike) -> FloatArray:
         """``W(n, m) = |S(a) - S(b)|`` (mm) for (..., 2) parameter arrays."""
         a, b = np.asarray(uv_a, float), np.asarray(uv_b, float)
@@ -454,6 +469,28 @@ class ScallopStrip:
         corner = float(cutter.corner_radius)
         left, right = footprint_trail(float(cutter.radius) - corner, corner, np.nan_to_num(lead), self.tilt_rad, self.scallop)
         return left, right
+
+    def edge_offset(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike, side: ArrayLike, edge_kappa: ArrayLike,
+                    clearance: float) -> tuple[FloatArray, FloatArray]:
+        """How far from a boundary edge (mm) a pass fed along ``feed`` (3-D, with its sense) at
+        (u, v) runs so that its footprint stops ``clearance`` short of the edge, the edge on the
+        ``side`` (+1: left, ``n x feed``; -1: right) and curving by ``edge_kappa`` (1/mm, > 0 round
+        a convex island); and how far behind the CC point its footprint is widest that way
+        (:func:`csfc_core.stages.footprint.edge_offset`, posed as :meth:`pose` poses the tool, on
+        the surface's own second fundamental form in the pass's frame)."""
+        u, v, feed = self._broadcast(u, v, feed)
+        self._ensure_lead_field()
+        g = self.geometry(u, v)
+        lead = np.nan_to_num(self._lead_from(g, u, v, feed, for_strip=False, sense=True))
+        t = feed - _dot(feed, g.n)[..., None] * g.n
+        t = t / np.linalg.norm(t, axis=-1, keepdims=True)
+        left = np.cross(g.n, t)
+        kff, kll = g.normal_curvature_3d(t), g.normal_curvature_3d(left)
+        kfl = 0.5 * (g.normal_curvature_3d(t + left) - g.normal_curvature_3d(t - left))
+        cutter = self.cutter.cutter
+        corner = float(cutter.corner_radius)
+        return edge_offset(float(cutter.radius) - corner, corner, lead, self.tilt_rad, (kff, kfl, kll), self.scallop,
+                           edge_kappa, clearance, side)
 
     def footprint_outline(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike, directions: int = 32) -> FloatArray:
         """The footprint of a pass fed along ``feed`` at (u, v): ``(..., directions, 3)``

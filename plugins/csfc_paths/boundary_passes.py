@@ -81,6 +81,9 @@ class _Loop:
     normal: FloatArray  # (k, 2) (u, v) step of unit 3-D length, into the region
     half: FloatArray  # (k,) w/2 for a feed along the loop (mm)
     reach: FloatArray  # (k,) the tool's footprint reach (mm); w/2 for the outer loop
+    side: FloatArray | None = None  # (k,) how far a pass fed along it in ``sense`` cuts towards it (mm; holes)
+    sense: int = 1  # +1: the passes feed in the order of P, -1: against it
+    trail: FloatArray | None = None  # (k,) how far behind its CC point the first pass cuts nearest the hole (mm)
 
 
 @dataclass
@@ -94,6 +97,10 @@ class BoundaryPlan:
     reach_mm: float
     step_mm: float  # spacing of the passes' reference points
     half_mm: float = 0.0  # the narrowest half strip along the loops
+    #: Per pass: False for one led by its trail (:func:`leading_cc_points`); True for a pass round a
+    #: hole, placed for its sense of feed and its footprint's sweep (:func:`_hole_side`) and carried
+    #: past its corners (:func:`_carried_past_corners`): its sense is kept when the passes are ordered.
+    fixed_sense: list[bool] | None = None
 
 
 def _in_surface_normals(surface, uv: FloatArray, d_uv: FloatArray) -> FloatArray:
@@ -143,11 +150,60 @@ def _sample_loop(loop: FloatArray, request: PathRequest, *, hole: bool) -> _Loop
     probe = mid + eps * normal / np.linalg.norm(normal, axis=1, keepdims=True)
     if np.mean(region.contains(probe[:, 0], probe[:, 1])) < 0.5:
         normal = -normal
-    reach = half
+    reach, side = half, None
     if hole:
         reach = _smooth_upper(_filled(np.asarray(strip.footprint_reach(mid[:, 0], mid[:, 1]), float), 2 * half.max()))
         reach = np.maximum(reach, half)
+        side, trail, sense = _hole_side(request, P, mid, tang, normal)
+        return _Loop(P, normal, half, reach, np.minimum(_filled(side, half.max()), reach), sense, np.nan_to_num(trail))
     return _Loop(P, normal, half, reach)
+
+
+def _hole_side(request: PathRequest, P: FloatArray, mid: FloatArray, tang: FloatArray, normal: FloatArray) -> tuple[FloatArray, FloatArray, int]:
+    """Per edge of a hole's loop, how far (mm) the first pass round it runs off it so that what
+    it finishes stops :data:`HOLE_CLEARANCE_MM` short of it (:meth:`StripModel.edge_offset`, for
+    the loop's bend there), and that footprint's trail; for the sense of feed the passes round
+    the hole take: the one with the larger offset (at the median), whose strip reaches further
+    into the band, so that fewer passes finish it.
+
+    Half the pass width would not do: that spaces neighbouring passes. A flat end's disc
+    trailing over the bend along the feed cuts one side wider than the other, and which side
+    depends on the sense; round a convex island the trailing footprint swings wide of it (on the
+    saddle with a round island of radius 2.6 mm: 2.3 mm for a ring, 2.4 for a straight edge, 3.1
+    the other way round; a ring at half the pass width left a band 0.6-1.0 mm wide uncut).
+    """
+    d = request.surface.derivatives(mid[:, 0], mid[:, 1], order=1)
+    feed = tang[:, :1] * d.Su + tang[:, 1:] * d.Sv
+    n = request.surface.normal(mid[:, 0], mid[:, 1])
+    into = normal[:, :1] * d.Su + normal[:, 1:] * d.Sv
+    hole_left = np.einsum("ij,ij->i", np.cross(n, feed), into) < 0  # left of the feed along P
+    kappa = _edge_bend(request.surface, P, into)
+    found = []
+    for sense in (1, -1):
+        side = np.where(hole_left == (sense > 0), 1.0, -1.0)
+        found.append(tuple(np.asarray(x, float) for x in request.strip.edge_offset(
+            mid[:, 0], mid[:, 1], sense * feed, side, kappa, HOLE_CLEARANCE_MM)))
+    (plus, trail_plus), (minus, trail_minus) = found
+    if np.nanmedian(minus) > np.nanmedian(plus):
+        return minus, trail_minus, -1
+    return plus, trail_plus, 1
+
+
+def _edge_bend(surface, P: FloatArray, into: FloatArray) -> FloatArray:
+    """Per edge ``P[k] -> P[k + 1]`` of a closed loop, its curvature (1/mm on the surface; > 0 where
+    it turns away from ``into``, the side the passes run on: round a convex island), the mean of
+    its two vertices' turns over the edges beside them; a corner's turn (over :data:`CORNER_DEG`)
+    counts as none: the mitred passes run straight on past it."""
+    S = surface.point(P[:, 0], P[:, 1])
+    e = np.roll(S, -1, axis=0) - S
+    length = np.linalg.norm(e, axis=1)
+    t = e / np.maximum(length, 1e-300)[:, None]
+    before = np.roll(t, 1, axis=0)
+    turn = np.arccos(np.clip(np.einsum("ij,ij->i", before, t), -1.0, 1.0))
+    # Turning away from the pass's side (the change of the tangent points against `into`) is convex.
+    sign = np.where(np.einsum("ij,ij->i", t - before, 0.5 * (into + np.roll(into, 1, axis=0))) < 0, 1.0, -1.0)
+    vertex = np.where(turn < np.radians(CORNER_DEG), sign * turn, 0.0) / np.maximum(0.5 * (length + np.roll(length, 1)), 1e-300)
+    return 0.5 * (vertex + np.roll(vertex, -1))
 
 
 def _smooth_upper(values: FloatArray, window: int = _REACH_WINDOW) -> FloatArray:
@@ -163,20 +219,66 @@ def _smooth_upper(values: FloatArray, window: int = _REACH_WINDOW) -> FloatArray
     return upper[idx].mean(axis=1)
 
 
-def _band(lp: _Loop, dist: FloatArray, surface, seam: float) -> shapely.Geometry:
-    """The band swept by offsetting the loop into the region by ``dist`` (mm, per edge)."""
+def _band(lp: _Loop, dist: FloatArray, surface, seam: float, mitre: bool = False) -> shapely.Geometry:
+    """The band swept by offsetting the loop into the region by ``dist`` (mm, per edge), with
+    round joins, or with ``mitre`` joins (:func:`_mitres`) where the offset turns round a corner."""
     P, Q = lp.P, np.roll(lp.P, -1, axis=0)
     off = lp.normal * dist[:, None]
     quads = shapely.polygons(np.stack([P, Q, Q + off, P + off], axis=1))
-    # Round joins: directions interpolated between the normals of the two edges
-    # at each vertex, rescaled to the mean distance of the two on the surface.
-    angles = np.linspace(0.0, 1.0, _FAN)[None, :, None]
-    lerp = (1 - angles) * np.roll(lp.normal, 1, axis=0)[:, None, :] + angles * lp.normal[:, None, :]
     radius = 0.5 * (np.roll(dist, 1) + dist)
-    fan_dirs = lerp / _metric_length(surface, P, lerp)[..., None] * radius[:, None, None]
-    fans = shapely.polygons(np.concatenate([P[:, None, :], P[:, None, :] + fan_dirs], axis=1))
+    if mitre:
+        joins = _mitres(lp, radius, surface)
+    else:
+        # Round joins: directions interpolated between the normals of the two edges
+        # at each vertex, rescaled to the mean distance of the two on the surface.
+        angles = np.linspace(0.0, 1.0, _FAN)[None, :, None]
+        lerp = (1 - angles) * np.roll(lp.normal, 1, axis=0)[:, None, :] + angles * lp.normal[:, None, :]
+        fan_dirs = lerp / _metric_length(surface, P, lerp)[..., None] * radius[:, None, None]
+        joins = shapely.polygons(np.concatenate([P[:, None, :], P[:, None, :] + fan_dirs], axis=1))
     # Neighbouring pieces meet edge to edge up to rounding: a small buffer closes the seams.
-    return shapely.union_all(shapely.buffer(np.r_[quads, fans], seam, join_style="mitre"))
+    return shapely.union_all(shapely.buffer(np.r_[quads, joins], seam, join_style="mitre"))
+
+
+#: A mitre join reaches at most this many times the offset from its corner (a turn of up to
+#: 120 degrees is mitred in full); sharper corners are bevelled there.
+MITRE_LIMIT = 2.0
+
+
+def _mitres(lp: _Loop, radius: FloatArray, surface) -> NDArray[np.object_]:
+    """Mitre joins at the loop's vertices: from the vertex over the two edges' offset points to
+    the point ``radius`` from both edges' offset lines (on the surface), bevelled where that
+    point would lie more than :data:`MITRE_LIMIT` times the radius from the vertex.
+
+    Round a corner that the offset turns outwards (an island's convex corner) a pass on a mitred
+    offset runs straight on to the mitre point and turns there. A flat end's disc trails its
+    contact point: on a round join it swings wide of the corner and leaves the corner's band uncut
+    within about the trail of it (on the saddle with a square island, r = 3, h = 0.2: a spot 0.95 mm
+    from the corner was left 0.72 mm high), while the straight run reaches it.
+    """
+    P = lp.P
+    n1, n2 = np.roll(lp.normal, 1, axis=0), lp.normal
+    d = surface.derivatives(P[:, 0], P[:, 1], order=1)
+    # (u, v) combinations of n1, n2 map onto the same combinations of their (unit) 3-D images.
+    T1, T2 = (n[:, :1] * d.Su + n[:, 1:] * d.Sv for n in (n1, n2))
+    c = np.clip(np.einsum("ij,ij->i", T1, T2), -1.0, 1.0)[:, None]
+    r = radius[:, None]
+    A, B = r * n1, r * n2
+    full = (1.0 + c >= 2.0 / MITRE_LIMIT**2)[:, 0]
+    X = r * (n1 + n2) / np.maximum(1.0 + c, 1e-12)  # r from both offset lines: |X| = r / cos(turn / 2)
+    # Bevelled: along each offset line from A (B) towards X, to depth MITRE_LIMIT r along the bisector.
+    sin_half, cos_half = np.sqrt(np.maximum(0.5 * (1.0 - c), 1e-24)), np.sqrt(np.maximum(0.5 * (1.0 + c), 0.0))
+    s = r * (MITRE_LIMIT - cos_half) / sin_half
+    across = np.sqrt(np.maximum(1.0 - c**2, 1e-24))
+    t1, t2 = A + s * (n2 - c * n1) / across, B + s * (n1 - c * n2) / across
+    pts = np.where(full[:, None, None], np.stack([A, X, X, B], axis=1), np.stack([A, t1, t2, B], axis=1))
+    return shapely.polygons(np.concatenate([P[:, None, :], P[:, None, :] + pts], axis=1))
+
+
+def _trails(request: PathRequest, lp: _Loop) -> bool:
+    """Whether the tool's strip edges trail its contact point along the loop (a flat or bull end:
+    its passes then get mitred corners, :func:`_mitres`)."""
+    left, right = (np.asarray(x, float) for x in request.strip.footprint_trail(lp.P[:, 0], lp.P[:, 1]))
+    return bool(np.nanmax(np.r_[left, right, 0.0]) > 0.0)
 
 
 def _metric_length(surface, P: FloatArray, du: FloatArray) -> FloatArray:
@@ -194,9 +296,10 @@ def _grown_hole(hole: FloatArray, band: shapely.Geometry) -> shapely.Geometry:
 
 
 def _hole_distances(lp: _Loop) -> list[FloatArray]:
-    """Per-edge offsets of the passes round one hole: w/2 (plus the clearance) first,
+    """Per-edge offsets of the passes round one hole: the cut towards the hole (:func:`_hole_side`,
+    plus the clearance) first,
     the reach last, evenly between, so that neighbouring passes are at most w apart."""
-    first = lp.half + HOLE_CLEARANCE_MM
+    first = lp.half + HOLE_CLEARANCE_MM if lp.side is None else lp.side
     extra = np.maximum(lp.reach - first, 0.0)
     gaps = int(np.ceil(float(np.max(extra / (2.0 * lp.half - HOLE_CLEARANCE_MM))) - 1e-9))
     if gaps <= 0:
@@ -244,7 +347,7 @@ def _lines(geom: shapely.Geometry, tol: float) -> list[FloatArray]:
     return out
 
 
-def footprint_clear(request: PathRequest, uv: FloatArray, obstacle: shapely.Geometry) -> NDArray[np.bool_]:
+def footprint_clear(request: PathRequest, uv: FloatArray, obstacle: shapely.Geometry, led: bool = True) -> NDArray[np.bool_]:
     """Per reference point ``uv`` of a pass: does the tool's footprint keep off ``obstacle``?
 
     The footprint is the pass's own (:meth:`StripModel.footprint_outline` for
@@ -252,7 +355,9 @@ def footprint_clear(request: PathRequest, uv: FloatArray, obstacle: shapely.Geom
     feeds past a hole reaches it only across its feed. It is taken both ways
     along the pass (the order of the passes is decided later) and led by
     either side's trail (:func:`leading_cc_points`), as the convex hull of all
-    four, mapped to (u, v) to first order.
+    four, mapped to (u, v) to first order. A pass that is not ``led`` (one round a hole, which
+    keeps its sense and its CC points: :attr:`BoundaryPlan.fixed_sense`) has its footprint for its
+    own feed only, unshifted.
     """
     uv = np.asarray(uv, float)
     ok = np.ones(len(uv), bool)
@@ -273,7 +378,7 @@ def footprint_clear(request: PathRequest, uv: FloatArray, obstacle: shapely.Geom
     left, right = (np.nan_to_num(np.asarray(a, float)) for a in strip.footprint_trail(uv[:, 0], uv[:, 1]))
     offsets = np.concatenate(
         [sign * (a[:, None, None] * t[:, None, :] + outline) for sign in (1.0, -1.0) for a in (left, right)], axis=1
-    )
+    ) if led else outline
     k = offsets.shape[1]
     steps = uv_step(np.repeat(d.Su[:, None, :], k, 1), np.repeat(d.Sv[:, None, :], k, 1), offsets)
     pts = uv[:, None, :] + steps
@@ -284,15 +389,16 @@ def footprint_clear(request: PathRequest, uv: FloatArray, obstacle: shapely.Geom
     return good & ~shapely.intersects(obstacle, hulls)
 
 
-def clear_lines(request: PathRequest, lines: Sequence[FloatArray], obstacle: shapely.Geometry | None, step_uv: float) -> list[FloatArray]:
+def clear_lines(request: PathRequest, lines: Sequence[FloatArray], obstacle: shapely.Geometry | None, step_uv: float,
+                led: bool = True) -> list[FloatArray]:
     """The pieces of the polylines ``lines`` (every ``step_uv`` at most) along which
-    :func:`footprint_clear` holds; a closed line stays closed when it all does."""
+    :func:`footprint_clear` holds (``led`` as there); a closed line stays closed when it all does."""
     if obstacle is None or obstacle.is_empty:
         return list(lines)
     out = []
     for line in lines:
         dense = shapely.get_coordinates(shapely.segmentize(shapely.linestrings(line), step_uv))
-        ok = footprint_clear(request, dense, obstacle)
+        ok = footprint_clear(request, dense, obstacle, led)
         if ok.all():
             out.append(dense)
             continue
@@ -313,7 +419,8 @@ def _outer_side(request: PathRequest, scale: float) -> tuple[shapely.Geometry, s
     if not trimmed(region):
         return outer, None, np.inf
     lp = _sample_loop(region.outer, request, hole=False)
-    inner = shapely.make_valid(outer.difference(_band(lp, lp.half, request.surface, 1e-3 * lp.half.min() * scale)))
+    inner = shapely.make_valid(outer.difference(_band(lp, lp.half, request.surface, 1e-3 * lp.half.min() * scale,
+                                                      mitre=_trails(request, lp))))
     return inner, inner.boundary, float(lp.half.min())
 
 
@@ -330,7 +437,8 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
     grown: list[list[shapely.Geometry]] = []
     for hole, lp in zip(holes, loops):
         seam = 1e-3 * float(lp.half.min()) * scale
-        grown.append([_grown_hole(hole, _band(lp, d, surface, seam)) for d in _hole_distances(lp)])
+        mitre = _trails(request, lp)
+        grown.append([_grown_hole(hole, _band(lp, d, surface, seam, mitre)) for d in _hole_distances(lp)])
         half_min = min(half_min, float(lp.half.min()))
     tol = _SLACK * half_min * scale
     # The outlines of the unioned pieces step by up to a few hundredths of a mm where the offset
@@ -339,7 +447,7 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
     smooth = PASS_SMOOTHING_MM * scale
     keep = shapely.union_all([g[-1] for g in grown]) if grown else Polygon()
     zone = _without_slivers(shapely.make_valid(inner.difference(keep)), (half_min * scale) ** 2)
-    passes, per_loop = [], []
+    passes, per_loop, fixed = [], [], []
     # The contour passes know their feed, so each is kept off the islands by its own footprint
     # (footprint_clear), not by the any-feed reach that keeps the pattern off.
     islands = [Polygon(h) for h in holes]
@@ -347,18 +455,35 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
     if outer_line is not None:
         passes += clear_lines(request, _lines(outer_line, smooth), shapely.union_all(islands) if islands else None, step_uv)
         per_loop.append(len(passes))
+        fixed += [False] * len(passes)
     for k, rings in enumerate(grown):
         others = shapely.union_all([h for m, h in enumerate(islands) if m != k]) if len(islands) > 1 else None
-        found = [p for ring in reversed(rings) for p in clear_lines(request, _lines(shapely.intersection(ring.exterior, inner), smooth), others, step_uv)]
+        # Placed for their sense of feed (_hole_side), they keep it, and they run on past their corners.
+        trail = float(np.max(loops[k].trail, initial=0.0))
+        lines = [_carried_past_corners(request, _fed_along(line, loops[k]), trail)
+                 for ring in reversed(rings) for line in _lines(shapely.intersection(ring.exterior, inner), smooth)]
+        found = clear_lines(request, lines, others, step_uv, led=False)
         passes += found
         per_loop.append(len(found))
+        fixed += [True] * len(found)
     keep_out = None
     if holes:
         keep_out = shapely.make_valid(keep.buffer(-tol))
         shapely.prepare(keep_out)
     shapely.prepare(zone)
     reach = max((float(lp.reach.max()) for lp in loops), default=0.0)
-    return BoundaryPlan(zone, keep_out, passes, per_loop, reach, min(0.25 * half_min, 0.25), half_min)
+    return BoundaryPlan(zone, keep_out, passes, per_loop, reach, min(0.25 * half_min, 0.25), half_min, fixed)
+
+
+def _fed_along(line: FloatArray, lp: _Loop) -> FloatArray:
+    """The pass ``line`` running round its hole in the loop's sense of feed (``lp.sense`` along
+    ``lp.P``): reversed when its moves run against the loop's edges nearest them."""
+    P = lp.P
+    tangent = lp.sense * (np.roll(P, -1, axis=0) - P)
+    mid = 0.5 * (line[1:] + line[:-1])
+    nearest = np.argmin(((mid[:, None, :] - P[None, :, :]) ** 2).sum(axis=2), axis=1)
+    along = float(np.einsum("ij,ij->", np.diff(line, axis=0), tangent[nearest]))
+    return line if along >= 0 else line[::-1].copy()
 
 
 def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float, short_uv: float = 0.0):
@@ -430,26 +555,33 @@ def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float
     return out, int((~inside).sum()), int((~ok).sum())
 
 
-def _ordered_passes(passes: Sequence[FloatArray], here: FloatArray | None) -> list[FloatArray]:
-    """The passes in nearest-neighbour order from ``here``; a closed one starts
-    at its point nearest to the tool, an open one at its nearer end."""
-    left, out = list(passes), []
+def _ordered_passes(passes: Sequence[FloatArray], here: FloatArray | None,
+                    fixed_sense: Sequence[bool] | None = None) -> list[tuple[FloatArray, bool]]:
+    """The passes in nearest-neighbour order from ``here``, each with its ``fixed_sense`` entry
+    (:attr:`BoundaryPlan.fixed_sense`); a closed one starts at its point nearest to the tool,
+    an open one at its nearer end (at its first point if its sense is kept)."""
+    fixed = list(fixed_sense) if fixed_sense is not None else [False] * len(passes)
+    left, out = list(zip(passes, fixed)), []
     while left:
         if here is None:
             k = 0
         else:
-            k = int(np.argmin([np.linalg.norm(p - here, axis=1).min() for p in left]))
-        ring = left.pop(k)
+            k = int(np.argmin([np.linalg.norm((p if not f or _closed(p) else p[:1]) - here, axis=1).min() for p, f in left]))
+        ring, trail = left.pop(k)
         if len(ring) > 2 and np.allclose(ring[0], ring[-1]):
             loop = ring[:-1]
             if here is not None:
                 loop = np.roll(loop, -int(np.argmin(np.linalg.norm(loop - here, axis=1))), axis=0)
             ring = np.vstack([loop, loop[:1]])
-        elif here is not None and np.linalg.norm(ring[-1] - here) < np.linalg.norm(ring[0] - here):
+        elif not trail and here is not None and np.linalg.norm(ring[-1] - here) < np.linalg.norm(ring[0] - here):
             ring = ring[::-1]
-        out.append(ring)
+        out.append((ring, trail))
         here = ring[-1]
     return out
+
+
+def _closed(line: FloatArray) -> bool:
+    return len(line) > 2 and bool(np.allclose(line[0], line[-1]))
 
 
 def _even_polyline(request: PathRequest, uv: FloatArray, step: float, closed: bool) -> FloatArray:
@@ -481,6 +613,123 @@ def _even_polyline(request: PathRequest, uv: FloatArray, step: float, closed: bo
         return np.vstack([smooth, smooth[:1]])
     smooth[0], smooth[-1] = body[0], body[-1]
     return smooth
+
+
+#: A pass's reference has a corner where its direction over :data:`CORNER_SPAN_MM` before a vertex
+#: and that after it differ by more than this (degrees): 90 round a mitred square island's
+#: corner; a round loop of radius rho turns by ``span / rho`` (29 degrees at 3 mm), and the jogs
+#: of a unioned outline where the offset changes from edge to edge (up to 0.3 mm) by about 10.
+CORNER_DEG = 45.0
+#: The length (mm) either side of a vertex over which its turn is measured: long enough that a
+#: jog (a turn and its return within a few tenths of a mm) does not count.
+CORNER_SPAN_MM = 1.5
+
+
+def _corners(uv: FloatArray, surface, closed: bool) -> NDArray[np.int64]:
+    """Indices of the vertices of a polyline (closed ones repeat their first point) where it
+    turns by more than :data:`CORNER_DEG` over :data:`CORNER_SPAN_MM` either side, the sharpest
+    of each run of such vertices (one corner, however many vertices it is cut into)."""
+    body = uv[:-1] if closed else uv
+    if len(body) < 3:
+        return np.empty(0, dtype=np.int64)
+    S = surface.point(body[:, 0], body[:, 1])
+    loop = np.vstack([S, S[:1]]) if closed else S
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(loop, axis=0), axis=1))]
+    total = s[-1]
+    at = s[:-1] if closed else s
+
+    def point(t):
+        t = np.mod(t, total) if closed else np.clip(t, 0.0, total)
+        return np.column_stack([np.interp(t, s, loop[:, j]) for j in range(3)])
+
+    here = point(at)
+    behind, ahead = here - point(at - CORNER_SPAN_MM), point(at + CORNER_SPAN_MM) - here
+    norms = np.linalg.norm(behind, axis=1) * np.linalg.norm(ahead, axis=1)
+    cos = np.einsum("ij,ij->i", behind, ahead) / np.maximum(norms, 1e-300)
+    cos = np.where(norms > 0, cos, 1.0)
+    sharp = cos < np.cos(np.radians(CORNER_DEG))
+    if not closed:
+        sharp[[0, -1]] = False
+    out = []
+    for run in np.split(np.arange(len(at)), np.flatnonzero(np.diff(sharp.astype(np.int8))) + 1):
+        if sharp[run[0]]:
+            out.append(int(run[np.argmin(cos[run])]))
+    if closed and len(out) > 1 and sharp[0] and sharp[-1]:  # a run across the seam counts once
+        first, last = out[0], out[-1]
+        out = out[1:-1] + [first if cos[first] <= cos[last] else last]
+    return np.array(sorted(out), dtype=np.int64)
+
+
+def pass_cc_points(request: PathRequest, line: FloatArray, step: float, lead: bool = True) -> FloatArray:
+    """A pass's CC points from its reference polyline ``line`` (closed when it repeats its first
+    point): resampled and smoothed (:func:`_even_polyline`) leg by leg between its corners
+    (:func:`_corners`), so that the corners stay sharp, and each leg led by the trail
+    (:func:`leading_cc_points`) unless ``lead`` is False (a pass round a hole, placed for its
+    footprint's sweep and already carried past its corners: :func:`_carried_past_corners`).
+
+    At a corner a trailing disc must run on past it before the tool turns, so that its strip
+    edge reaches the corner; led round the corner as one curve, the CC points would cut across
+    its inside, which round an island is towards the island (a square island's ring came 0.4 mm
+    nearer it and finished the island 0.6 mm in). Each leg is led as an open pass: its last CC
+    point runs its trail past the corner, the next leg's first starts its trail along the next
+    edge, and the move between them passes outside the corner.
+    """
+    closed = _closed(line)
+    legs = _legs(request, line, closed) if not lead or np.any(_trail_towards_boundary(request, line) > 0) else [line]
+    if len(legs) == 1 and legs[0] is line:
+        even = _even_polyline(request, line, step, closed)
+        return leading_cc_points(request, even, closed) if lead else even
+    legs = [_even_polyline(request, leg, step, False) for leg in legs]
+    out = np.vstack([leading_cc_points(request, leg, False) if lead else leg for leg in legs])
+    return np.vstack([out, out[:1]]) if closed else out
+
+
+def _legs(request: PathRequest, line: FloatArray, closed: bool) -> list[FloatArray]:
+    """The polyline split at its corners (:func:`_corners`; a closed one from its first corner
+    round to it again), or ``[line]`` itself when it has none."""
+    corners = _corners(line, request.surface, closed)
+    if not len(corners):
+        return [line]
+    if closed:
+        body = line[:-1]
+        line = np.vstack([body[corners[0]:], body[: corners[0] + 1]])
+        corners = np.r_[corners - corners[0], len(body)]
+    else:
+        corners = np.r_[0, corners, len(line) - 1]
+    return [line[a : b + 1] for a, b in zip(corners[:-1], corners[1:]) if b > a]
+
+
+def _carried_past_corners(request: PathRequest, line: FloatArray, trail: float) -> FloatArray:
+    """A pass round a hole run ``trail`` mm on past each of its corners before it turns
+    (:func:`_past_corners` on each leg): its footprint's widest point, that far behind the CC
+    point, then reaches the corner, and the move to the next leg passes outside the corner."""
+    closed = _closed(line)
+    legs = _legs(request, line, closed)
+    if len(legs) == 1 and legs[0] is line:
+        return line
+    out = np.vstack([_past_corners(request, leg, trail, first=k > 0 or closed, last=k < len(legs) - 1 or closed)
+                     for k, leg in enumerate(legs)])
+    return np.vstack([out, out[:1]]) if closed else out
+
+
+def _past_corners(request: PathRequest, leg: FloatArray, trail: float, *, first: bool, last: bool) -> FloatArray:
+    """A leg between corners with its start moved ``trail`` mm on along it (``first``: it leaves a
+    corner) and its end carried ``trail`` mm on past the corner (``last``), on the surface: the
+    footprint's widest point trails its CC point by that much, so it then reaches the corner."""
+    if trail <= 0 or len(leg) < 2:
+        return leg
+    surface = request.surface
+    S = surface.point(leg[:, 0], leg[:, 1])
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(S, axis=0), axis=1))]
+    if s[-1] <= trail:
+        return leg
+    if first:
+        start = np.array([np.interp(trail, s, leg[:, 0]), np.interp(trail, s, leg[:, 1])])
+        leg = np.vstack([start, leg[s > trail]])
+    if last:
+        end = leg[-1] + _uv_steps(surface, leg[-1:], (S[-1] - S[-2]) / np.linalg.norm(S[-1] - S[-2]) * trail)[0]
+        leg = np.vstack([leg, end])
+    return leg
 
 
 def _trail_towards_boundary(request: PathRequest, uv: FloatArray) -> FloatArray:
@@ -555,11 +804,10 @@ def finish_boundaries(request: PathRequest, chains: Sequence[tuple], plan: Bound
         pieces, m, s = _kept_in_zone(uv, cells, plan, uv_tol, 2.0 * plan.half_mm * uv_per_mm(request))
         out += pieces
         moved, splits = moved + m, splits + s
-    passes = _ordered_passes(plan.passes, out[-1][0][-1] if out else None)
+    passes = _ordered_passes(plan.passes, out[-1][0][-1] if out else None, plan.fixed_sense)
     length = 0.0
-    for ring in passes:
-        closed = len(ring) > 2 and np.allclose(ring[0], ring[-1])
-        ring = leading_cc_points(request, _even_polyline(request, ring, plan.step_mm, closed), closed)
+    for ring, fixed in passes:
+        ring = pass_cc_points(request, ring, plan.step_mm, lead=not fixed)
         S = request.surface.point(ring[:, 0], ring[:, 1])
         length += float(np.linalg.norm(np.diff(S, axis=0), axis=1).sum())
         out.append((ring, np.full((len(ring), 2), -1, dtype=np.int64)))

@@ -40,11 +40,10 @@ from csfc_core.contracts.interfaces import PathRequest
 from .boundary_passes import (
     HOLE_CLEARANCE_MM,
     BoundaryPlan,
-    _even_polyline,
     _in_surface_normals,
     _lines,
     _metric_length,
-    leading_cc_points,
+    pass_cc_points,
     uv_per_mm,
 )
 
@@ -131,11 +130,10 @@ def rest_patches(request: PathRequest, chains: Sequence[FloatArray]) -> shapely.
 
 def finish_rest(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan) -> list[tuple]:
     """The rest passes as ``(uv, cells)`` chains of CC points, after ``chains`` (the planned ones):
-    resampled, smoothed and led like the contour passes (:func:`.boundary_passes.leading_cc_points`)."""
+    resampled, smoothed and led like the contour passes (:func:`.boundary_passes.pass_cc_points`)."""
     out = []
     for line in rest_passes(request, chains, plan):
-        closed = len(line) > 2 and np.allclose(line[0], line[-1])
-        uv = leading_cc_points(request, _even_polyline(request, line, plan.step_mm, closed), closed)
+        uv = pass_cc_points(request, line, plan.step_mm)
         out.append((uv, np.full((len(uv), 2), -1, dtype=np.int64)))
     return out
 
