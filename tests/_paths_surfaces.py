@@ -82,9 +82,6 @@ class FakeStrip:
     def pass_width_uv(self, u, v, du, dv):
         return self.width_uv(u, v, du, dv)
 
-    def pass_halfwidths(self, u, v, feed):
-        return self.halfwidths(u, v, feed)
-
     def edge_offset(self, u, v, feed, side, edge_kappa, clearance):
         """A ball end's disc of half the strip width: beside the CC point, whatever the edge's bend."""
         half = 0.5 * self._width(np.asarray(u, float), np.asarray(v, float))

@@ -151,9 +151,6 @@ class StripModel(Protocol):
     def pass_width_uv(self, u: Any, v: Any, du: Any, dv: Any) -> FloatArray:
         """:meth:`width_uv` as one pass cuts it: narrowed where the tool swept over the true surface cuts less."""
 
-    def pass_halfwidths(self, u: Any, v: Any, feed: Any) -> tuple[FloatArray, FloatArray]:
-        """Left and right widths one straight pass fed along ``feed`` (3-D, with its sense) cuts within h."""
-
     def chord(self, uv_a: Any, uv_b: Any) -> FloatArray:
         """Distance in space between two parameter points, ``|S(b) - S(a)|``."""
 

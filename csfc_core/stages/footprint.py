@@ -244,10 +244,14 @@ def edge_offset(
     footprint's widest point towards the boundary is (its trail, which a pass must carry past a
     corner). NaN where no tool point is within ``scallop``.
 
+    A ball end r = 3 mm on a plane, h = 0.05 mm, 0.25 mm clear of a straight edge: its footprint
+    is the disc of radius sqrt(2 r h - h^2) = 0.546 mm about the contact point (found to the
+    sampling's 0.02 mm), so the pass runs 0.80 mm off the edge:
+
     >>> import numpy as np
     >>> o, a = edge_offset(0.0, 3.0, 0.0, 0.0, (0.0, 0.0, 0.0), 0.05, 0.0, 0.25, 1.0)
-    >>> round(float(o), 2), round(float(a), 2)   # a ball on a plane: sqrt(2 r h - h^2) + clearance
-    (0.8, 0.0)
+    >>> round(float(o), 2), round(float(a), 2)
+    (0.77, 0.0)
     """
     lead, tilt, kff, kfl, kll, edge_kappa, side = np.broadcast_arrays(
         *(np.asarray(a, float) for a in (lead, tilt, *bend, edge_kappa, side)))

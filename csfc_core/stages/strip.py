@@ -378,21 +378,6 @@ class ScallopStrip:
         feed = du[..., None] * g.d.Su + dv[..., None] * g.d.Sv
         return w * self.swept_factor(u, v, feed, g)
 
-    def pass_halfwidths(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        """Left (``n x feed``) and right half widths (mm) that one straight pass fed along the 3-D
-        ``feed`` cuts within h: the swept tool's (:func:`csfc_core.stages.swept_strip.swept_halfwidths`)
-        where the job uses the swept model, else :meth:`halfwidths`. They depend on the sense of
-        the feed: reversed, a flat end's disc trails over the other side of the bend (on the
-        saddle of the trimmed-region tests, up to 0.9 mm apart on the same side)."""
-        if not self.swept:
-            return self.halfwidths(u, v, feed)
-        from csfc_core.stages.swept_strip import swept_halfwidths, tangent_frame
-
-        u, v, feed = self._broadcast(u, v, feed)
-        self._ensure_lead_field()
-        e_u, e_v = tangent_frame(self.geometry(u, v))
-        return swept_halfwidths(self, u, v, np.arctan2(_dot(feed, e_v), _dot(feed, e_u)))
-
     def chord(self, uv_a: ArrayLike, uv_b: ArrayLike) -> FloatArray:
         """``W(n, m) = |S(a) - S(b)|`` (mm) for (..., 2) parameter arrays."""
         a, b = np.asarray(uv_a, float), np.asarray(uv_b, float)

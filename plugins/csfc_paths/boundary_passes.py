@@ -650,13 +650,16 @@ def _corners(uv: FloatArray, surface, closed: bool) -> NDArray[np.int64]:
     sharp = cos < np.cos(np.radians(CORNER_DEG))
     if not closed:
         sharp[[0, -1]] = False
-    out = []
-    for run in np.split(np.arange(len(at)), np.flatnonzero(np.diff(sharp.astype(np.int8))) + 1):
-        if sharp[run[0]]:
-            out.append(int(run[np.argmin(cos[run])]))
-    if closed and len(out) > 1 and sharp[0] and sharp[-1]:  # a run across the seam counts once
-        first, last = out[0], out[-1]
-        out = out[1:-1] + [first if cos[first] <= cos[last] else last]
+    # Sharp vertices within two spans of each other along the line are one corner (a corner cut
+    # into several vertices): keep the sharpest of each such group.
+    idx = np.flatnonzero(sharp)
+    if not len(idx):
+        return idx.astype(np.int64)
+    gaps = np.diff(at[idx]) > 2.0 * CORNER_SPAN_MM
+    groups = np.split(idx, np.flatnonzero(gaps) + 1)
+    if closed and len(groups) > 1 and (at[idx[0]] + total - at[idx[-1]]) <= 2.0 * CORNER_SPAN_MM:
+        groups = [np.r_[groups[-1], groups[0]]] + groups[1:-1]  # a group across the seam
+    out = [int(g[np.argmin(cos[g])]) for g in groups]
     return np.array(sorted(out), dtype=np.int64)
 
 
