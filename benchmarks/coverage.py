@@ -41,7 +41,7 @@ from test_coverage import CASES, _job_text  # noqa: E402  (the tests' own jobs)
 from test_coverage_holes import ISLANDS, PLANE  # noqa: E402
 import test_coverage_trimmed as trimmed  # noqa: E402
 
-STRATEGIES = ["zigzag", "spiral", "hilbert", "adaptive-sfc", "csfc"]
+STRATEGIES = trimmed.STRATEGIES  # every built-in strategy, iso-scallop included
 TEST_JOBS = {"plane": "plane-zigzag", "cylinder": "cylinder-zigzag"}
 #: A 24 mm plate with one island (tests/test_coverage_holes.py), flat end r = 3 mm.
 PLATES = {"plate-round": "round", "plate-sharp": "sharp"}

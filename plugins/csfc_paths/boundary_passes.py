@@ -235,8 +235,11 @@ def _band(lp: _Loop, dist: FloatArray, surface, seam: float, mitre: bool = False
         lerp = (1 - angles) * np.roll(lp.normal, 1, axis=0)[:, None, :] + angles * lp.normal[:, None, :]
         fan_dirs = lerp / _metric_length(surface, P, lerp)[..., None] * radius[:, None, None]
         joins = shapely.polygons(np.concatenate([P[:, None, :], P[:, None, :] + fan_dirs], axis=1))
-    # Neighbouring pieces meet edge to edge up to rounding: a small buffer closes the seams.
-    return shapely.union_all(shapely.buffer(np.r_[quads, joins], seam, join_style="mitre"))
+    # Neighbouring pieces meet edge to edge up to rounding: a small buffer closes the seams. Pieces
+    # of next to no area (a join where the loop runs straight on) add nothing, and GEOS warns on them.
+    pieces = np.r_[quads, joins]
+    pieces = pieces[shapely.area(pieces) > seam**2]
+    return shapely.union_all(shapely.buffer(pieces, seam, join_style="mitre"))
 
 
 #: A mitre join reaches at most this many times the offset from its corner (a turn of up to
