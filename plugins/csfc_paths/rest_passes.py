@@ -49,11 +49,14 @@ from .boundary_passes import (
 
 FloatArray = NDArray[np.float64]
 
-#: Rest patches thinner than this share of the narrowest half strip are dropped (the union of the
-#: strips' quadrilaterals leaves seams and notches of that size where the model is only polygonal).
-SLIVER_SHARE = 0.1
+#: Rest patches thinner than twice this share of the narrowest half strip are dropped: the union
+#: of the strips' quadrilaterals and vertex discs leaves seams and notches where the model is only
+#: polygonal (a disc's chords: 0.5 % of its radius). A gap between two strips that is dropped is
+#: material left above h, so the share is small: a ball end r = 3 mm at h = 0.2 mm leaves 1.06 h
+#: in the middle of the widest gap dropped at 3 % (0.065 mm), 1.23 h at 10 %, which failed a cell.
+SLIVER_SHARE = 0.03
 #: Directions of the disc drawn at each interior vertex of a chain.
-_DISC = 16
+_DISC = 32
 
 
 def _segments(request: PathRequest, uv: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -131,19 +134,17 @@ def rest_patches(request: PathRequest, chains: Sequence[FloatArray]) -> shapely.
 def finish_rest(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan) -> list[tuple]:
     """The rest passes as ``(uv, cells)`` chains of CC points, after ``chains`` (the planned ones):
     resampled, smoothed and led like the contour passes (:func:`.boundary_passes.pass_cc_points`)."""
-    out = []
-    for line in rest_passes(request, chains, plan):
-        uv = pass_cc_points(request, line, plan.step_mm)
-        out.append((uv, np.full((len(uv), 2), -1, dtype=np.int64)))
-    return out
+    return [(uv, np.full((len(uv), 2), -1, dtype=np.int64)) for uv in rest_passes(request, chains, plan)]
 
 
 def rest_passes(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan) -> list[FloatArray]:
-    """Contour-parallel passes ((u, v) polylines) inside every rest patch (module docstring), kept
-    to the pattern's zone: nearer a hole the contour passes feed along it, and a rest pass there
-    could turn its footprint into the hole. The rings of a patch with sharp corners leave the
-    corners (an inset's corners are round); those are found again and get passes of their own,
-    up to :data:`ROUNDS` times."""
+    """Contour-parallel passes (their CC points, :func:`.boundary_passes.pass_cc_points`) inside
+    every rest patch (module docstring), kept to the pattern's zone: nearer a hole the contour
+    passes feed along it, and a rest pass there could turn its footprint into the hole. The rings
+    of a patch with sharp corners leave the corners (an inset's corners are round); those are
+    found again and get passes of their own, up to :data:`ROUNDS` times. What a round's passes
+    finish is counted from their CC points as the tool will run them: smoothed, a ring's tight
+    ends come in (by 0.3 mm at a tongue 1 mm wide), and a ball end left 1.25 h beyond one."""
     scale = uv_per_mm(request)
     covered = _Covered(request, chains)
     half = (covered.half_mm if np.isfinite(covered.half_mm) else 0.0) * scale  # the planned chains' narrowest
@@ -151,8 +152,8 @@ def rest_passes(request: PathRequest, chains: Sequence[FloatArray], plan: Bounda
     out: list[FloatArray] = []
     for _ in range(ROUNDS):
         rest = shapely.intersection(covered.rest(), plan.zone)
-        found = [line for patch in getattr(rest, "geoms", [rest]) if patch.geom_type == "Polygon" and not patch.is_empty
-                 for line in _rings(patch, half, plan, smooth)]
+        found = [pass_cc_points(request, line, plan.step_mm) for patch in getattr(rest, "geoms", [rest])
+                 if patch.geom_type == "Polygon" and not patch.is_empty for line in _rings(patch, half, plan, smooth)]
         if not found:
             break
         out += found
