@@ -24,6 +24,7 @@ from csfc_core.stages.footprint import edge_offset
 from csfc_core.stages.strip import ScallopStrip
 from csfc_cutters.flat import FlatCutter
 from csfc_paths import boundary_passes as bp
+from csfc_paths import pass_points as pp
 from test_footprint_passes import PLATE, R, Saddle, _plate
 
 #: edge_offset samples the tool finely but does not pad: it is within this of the closed forms (mm).
@@ -109,12 +110,12 @@ def test_corners_are_the_sharp_turns_not_a_round_loops_vertices_nor_a_jog():
     pass with a 0.3 mm step in it none (the turn is measured over 1.5 mm either side); an L one."""
     plane = Plane(a=PLATE, b=PLATE, c=0.0, d=0.0)
     square = np.array([[0.3, 0.3], [0.7, 0.3], [0.7, 0.7], [0.3, 0.7], [0.3, 0.3]])
-    assert bp._corners(square, plane, True).tolist() == [0, 1, 2, 3]
-    assert len(bp._corners(_circle(3.0 / PLATE, 64), plane, True)) == 0
+    assert pp._corners(square, plane, True).tolist() == [0, 1, 2, 3]
+    assert len(pp._corners(_circle(3.0 / PLATE, 64), plane, True)) == 0
     jog = np.array([[0.1, 0.5], [0.45, 0.5], [0.45, 0.5 + 0.3 / PLATE], [0.9, 0.5 + 0.3 / PLATE]])
-    assert len(bp._corners(jog, plane, False)) == 0
+    assert len(pp._corners(jog, plane, False)) == 0
     ell = np.array([[0.1, 0.5], [0.3, 0.5], [0.5, 0.5], [0.5, 0.7], [0.5, 0.9]])
-    assert bp._corners(ell, plane, False).tolist() == [2]
+    assert pp._corners(ell, plane, False).tolist() == [2]
 
 
 def _square_loop(request, d_mm):
@@ -152,7 +153,7 @@ def test_a_ring_round_a_square_runs_its_trail_past_every_corner_and_turns_outsid
     ring = np.array([[0.3, 0.3], [0.7, 0.3], [0.7, 0.7], [0.3, 0.7], [0.3, 0.3]])
     req = _plane_request()
     trail = 1.5
-    out = bp._carried_past_corners(req, ring, trail)
+    out = pp._carried_past_corners(req, ring, trail)
     assert np.allclose(out[0], out[-1])
     pts = out * PLATE
     island = shapely.Polygon(np.array([[0.4, 0.4], [0.6, 0.4], [0.6, 0.6], [0.4, 0.6]]) * PLATE)

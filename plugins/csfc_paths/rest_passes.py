@@ -43,9 +43,9 @@ from .boundary_passes import (
     _in_surface_normals,
     _lines,
     _metric_length,
-    pass_cc_points,
     uv_per_mm,
 )
+from .pass_points import pass_cc_points
 
 FloatArray = NDArray[np.float64]
 
@@ -133,12 +133,12 @@ def rest_patches(request: PathRequest, chains: Sequence[FloatArray]) -> shapely.
 
 def finish_rest(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan) -> list[tuple]:
     """The rest passes as ``(uv, cells)`` chains of CC points, after ``chains`` (the planned ones):
-    resampled, smoothed and led like the contour passes (:func:`.boundary_passes.pass_cc_points`)."""
+    resampled, smoothed and led like the contour passes (:func:`.pass_points.pass_cc_points`)."""
     return [(uv, np.full((len(uv), 2), -1, dtype=np.int64)) for uv in rest_passes(request, chains, plan)]
 
 
 def rest_passes(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan) -> list[FloatArray]:
-    """Contour-parallel passes (their CC points, :func:`.boundary_passes.pass_cc_points`) inside
+    """Contour-parallel passes (their CC points, :func:`.pass_points.pass_cc_points`) inside
     every rest patch (module docstring), kept to the pattern's zone: nearer a hole the contour
     passes feed along it, and a rest pass there could turn its footprint into the hole. The rings
     of a patch with sharp corners leave the corners (an inset's corners are round); those are
