@@ -18,21 +18,25 @@ and :func:`~._common.assemble` passes every strategy's chains through
   cross a hole's zone (deeper than a tenth of ``w/2``) is cut where it enters
   and where it leaves it (retract, rapid, plunge), its parts outside kept.
 * **Contour passes round each hole.** The band between a hole and the
-  zone is finished by passes that follow the hole, feeding along it: the
-  first at ``w/2`` (its strip's edge, where the scallop reaches h, meets the
-  hole, so the hole is not finished), the last on the zone's edge ``D``, and
-  as many between as keep neighbouring passes no more than a strip width
-  ``w`` apart (``w``: :meth:`StripModel.pass_width_uv`, the strip one pass
-  cuts). A pass is clipped where its own footprint, for its feed along the
-  loop, would meet another hole (:func:`footprint_clear`): it knows its feed,
-  so the any-feed reach that keeps the pattern off does not apply.
+  zone is finished by passes that follow the hole, feeding along it in one
+  sense: the first where its footprint, swept along the hole, stops
+  :data:`HOLE_CLEARANCE_MM` short of it (:meth:`StripModel.edge_offset`, for
+  the sense whose cut reaches further, :func:`_hole_side`), the last on the
+  zone's edge ``D``, and as many between as keep neighbouring passes no more
+  than a strip width ``w`` apart (``w``: :meth:`StripModel.pass_width_uv`,
+  the strip one pass cuts). Where the tool trails its contact point the
+  offsets are mitred at corners and the passes run their trail past each
+  corner before they turn (:func:`.pass_points._carried_past_corners`). A
+  pass is clipped where its own footprint, for its feed along the loop,
+  would meet another hole (:func:`footprint_clear`): it knows its feed, so
+  the any-feed reach that keeps the pattern off does not apply.
 * **A contour pass along a trimmed outer loop**, at ``w/2``, clipped where
   its footprint would meet a hole.
 
 Distances are measured on the surface: each loop edge is subdivided to a
 quarter of the narrowest strip, each piece is offset along its in-surface
 normal (``n x t``, converted to (u, v)) by the distance of that pass at its
-ends, and the swept quadrilaterals plus round joins at the vertices are
+ends, and the swept quadrilaterals plus the joins at the vertices (round, or mitred) are
 unioned with the loop (shapely), which handles sharp corners and offsets
 that meet each other or the outer loop.
 
@@ -299,9 +303,9 @@ def _grown_hole(hole: FloatArray, band: shapely.Geometry) -> shapely.Geometry:
 
 
 def _hole_distances(lp: _Loop) -> list[FloatArray]:
-    """Per-edge offsets of the passes round one hole: the cut towards the hole (:func:`_hole_side`,
-    plus the clearance) first,
-    the reach last, evenly between, so that neighbouring passes are at most w apart."""
+    """Per-edge offsets of the passes round one hole: first where its footprint stops the clearance
+    short of the hole (:func:`_hole_side`), the reach last, evenly between, so that neighbouring
+    passes are at most w apart."""
     first = lp.half + HOLE_CLEARANCE_MM if lp.side is None else lp.side
     extra = np.maximum(lp.reach - first, 0.0)
     gaps = int(np.ceil(float(np.max(extra / (2.0 * lp.half - HOLE_CLEARANCE_MM))) - 1e-9))
@@ -570,15 +574,15 @@ def _ordered_passes(passes: Sequence[FloatArray], here: FloatArray | None,
             k = 0
         else:
             k = int(np.argmin([np.linalg.norm((p if not f or _closed(p) else p[:1]) - here, axis=1).min() for p, f in left]))
-        ring, trail = left.pop(k)
+        ring, kept = left.pop(k)
         if len(ring) > 2 and np.allclose(ring[0], ring[-1]):
             loop = ring[:-1]
             if here is not None:
                 loop = np.roll(loop, -int(np.argmin(np.linalg.norm(loop - here, axis=1))), axis=0)
             ring = np.vstack([loop, loop[:1]])
-        elif not trail and here is not None and np.linalg.norm(ring[-1] - here) < np.linalg.norm(ring[0] - here):
+        elif not kept and here is not None and np.linalg.norm(ring[-1] - here) < np.linalg.norm(ring[0] - here):
             ring = ring[::-1]
-        out.append((ring, trail))
+        out.append((ring, kept))
         here = ring[-1]
     return out
 
