@@ -210,3 +210,18 @@ def test_the_first_ring_round_a_round_island_is_the_swept_discs_offset():
     expected = math.sqrt((inscribed + bp.HOLE_CLEARANCE_MM + R) ** 2 - R**2) - inscribed
     assert lp.side == pytest.approx(np.full(len(P), expected), abs=SAMPLING)
     assert bp._hole_distances(lp)[0] == pytest.approx(lp.side)
+
+
+def test_a_straight_loop_on_a_curved_surface_does_not_bend():
+    """The loop's bend is its turn within the surface: the edges of a square island on the saddle
+    (straight in (u, v), so nearly geodesic where the saddle is gentle) turn by next to nothing,
+    though their images in space bend with the surface (curvature up to 0.04 per mm)."""
+    saddle = Saddle()
+    island = np.array([[0.45, 0.45], [0.55, 0.45], [0.55, 0.55], [0.45, 0.55]])
+    strip = ScallopStrip(saddle, FlatCutter(Cutter("flat", R)), 0.2)
+    req = _plate(saddle, [island.tolist()], strip)
+    lp = bp._sample_loop(island, req, hole=True)
+    d = saddle.derivatives(lp.P[:, 0], lp.P[:, 1], order=1)
+    into = lp.normal[:, :1] * d.Su + lp.normal[:, 1:] * d.Sv
+    bend = bp._edge_bend(saddle, lp.P, into)
+    assert np.abs(bend).max() < 0.01

@@ -201,8 +201,10 @@ def _edge_bend(surface, P: FloatArray, into: FloatArray) -> FloatArray:
     S = surface.point(P[:, 0], P[:, 1])
     e = np.roll(S, -1, axis=0) - S
     length = np.linalg.norm(e, axis=1)
-    t = e / np.maximum(length, 1e-300)[:, None]
-    before = np.roll(t, 1, axis=0)
+    # The turn within the surface (geodesic): both edges projected on the tangent plane at the
+    # vertex, or a straight loop on a curved surface would count the surface's own bend.
+    n = surface.normal(P[:, 0], P[:, 1])
+    t, before = (_unit_rows(x - np.einsum("ij,ij->i", x, n)[:, None] * n) for x in (e, np.roll(e, 1, axis=0)))
     turn = np.arccos(np.clip(np.einsum("ij,ij->i", before, t), -1.0, 1.0))
     # Turning away from the pass's side (the change of the tangent points against `into`) is convex.
     sign = np.where(np.einsum("ij,ij->i", t - before, 0.5 * (into + np.roll(into, 1, axis=0))) < 0, 1.0, -1.0)
@@ -221,6 +223,10 @@ def _smooth_upper(values: FloatArray, window: int = _REACH_WINDOW) -> FloatArray
     idx = (np.arange(n)[:, None] + k[None, :]) % n
     upper = values[idx].max(axis=1)
     return upper[idx].mean(axis=1)
+
+
+def _unit_rows(x: FloatArray) -> FloatArray:
+    return x / np.maximum(np.linalg.norm(x, axis=1), 1e-300)[:, None]
 
 
 def _band(lp: _Loop, dist: FloatArray, surface, seam: float, mitre: bool = False) -> shapely.Geometry:
