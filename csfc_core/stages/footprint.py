@@ -301,9 +301,9 @@ _ENVELOPE_BIN = 0.02
 
 
 def _upper_envelope(x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Per row, the largest ``y`` (-inf: none) in each strip of ``x`` :data:`_ENVELOPE_BIN` wide,
-    and the strip's x nearest the contact point (which only brings the footprint nearer the
-    centre it is swept round: the offset stays on the boundary's safe side)."""
+    """Per row, the largest ``y`` (NaN: none) in each strip of ``x`` :data:`_ENVELOPE_BIN` wide,
+    at the strip's x nearest the contact point (the points' x within the strip's width, 0.02 mm:
+    next to nothing in a distance swept round a centre millimetres away)."""
     lo = np.floor(np.min(x) / _ENVELOPE_BIN)
     bins = (np.floor(x / _ENVELOPE_BIN) - lo).astype(np.intp)
     count = int(bins.max()) + 1

@@ -466,7 +466,7 @@ class ScallopStrip:
         u, v, feed = self._broadcast(u, v, feed)
         self._ensure_lead_field()
         g = self.geometry(u, v)
-        lead = np.nan_to_num(self._lead_from(g, u, v, feed, for_strip=False, sense=True))
+        lead = self._lead_from(g, u, v, feed, for_strip=False, sense=True)  # NaN (no pose): NaN offset
         t = feed - _dot(feed, g.n)[..., None] * g.n
         t = t / np.linalg.norm(t, axis=-1, keepdims=True)
         left = np.cross(g.n, t)
