@@ -79,10 +79,10 @@ class FakeStrip:
     def width_uv(self, u, v, du, dv):
         return self._width(np.asarray(u, float), np.asarray(v, float))
 
-    def pass_width_uv(self, u, v, du, dv):
+    def pass_width_uv(self, u, v, du, dv, min_lead=0.0):
         return self.width_uv(u, v, du, dv)
 
-    def edge_offset(self, u, v, feed, side, edge_kappa, clearance):
+    def edge_offset(self, u, v, feed, side, edge_kappa, clearance, min_lead=0.0):
         """A ball end's disc of half the strip width: beside the CC point, whatever the edge's bend."""
         half = 0.5 * self._width(np.asarray(u, float), np.asarray(v, float))
         return half + clearance, np.zeros_like(half)

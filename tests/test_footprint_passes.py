@@ -184,7 +184,7 @@ def test_a_move_across_an_island_keeps_its_parts_outside_the_keep_out():
     track dropped."""
     req, plan = _round_island_plate()
     track = np.array([[0.02, 0.5], [0.98, 0.5]])
-    out, info = finish_boundaries(req, [(track, np.array([[0, 0], [9, 0]]))], plan)
+    out, _, info = finish_boundaries(req, [(track, np.array([[0, 0], [9, 0]]))], plan)
     pieces = [uv for uv, _ in out[: len(out) - len(plan.passes)]]
     assert info["chain_splits"] == 1 and len(pieces) == 2
     (a, ca), (b, cb) = out[0], out[1]
@@ -209,7 +209,7 @@ def test_a_stub_the_cuts_leave_by_the_keep_out_is_dropped():
     chain = np.array([[0.02, 0.5], [0.45, top + 0.2 / PLATE], [0.98, 0.5]])
     moves = shapely.linestrings(np.stack([chain[:-1], chain[1:]], axis=1))
     assert shapely.crosses(moves, plan.keep_out).all()
-    out, info = finish_boundaries(req, [(chain, None)], plan)
+    out, _, info = finish_boundaries(req, [(chain, None)], plan)
     pieces = [uv for uv, _ in out[: len(out) - len(plan.passes)]]
     assert info["chain_splits"] == 2 and len(pieces) == 2
     np.testing.assert_allclose(pieces[0][0], chain[0])

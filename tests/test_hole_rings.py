@@ -24,6 +24,7 @@ from csfc_core.stages.footprint import edge_offset
 from csfc_core.stages.strip import ScallopStrip
 from csfc_cutters.flat import FlatCutter
 from csfc_paths import boundary_passes as bp
+from csfc_paths import hole_rings
 from csfc_paths import pass_points as pp
 from test_footprint_passes import PLATE, R, Saddle, _plate
 
@@ -171,11 +172,11 @@ def test_passes_round_a_hole_keep_their_sense_when_ordered():
     tool; without, it is reversed. A closed one keeps its orientation, only its start moves."""
     line = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
     here = np.array([2.1, 0.0])
-    (kept, _), = bp._ordered_passes([line], here, [True])
-    (free, _), = bp._ordered_passes([line], here, [False])
+    (kept, _, _), = bp._ordered_passes([line], here, [True])
+    (free, _, _), = bp._ordered_passes([line], here, [False])
     assert np.array_equal(kept, line) and np.array_equal(free, line[::-1])
     ring = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.0, 0.0]])
-    (rolled, _), = bp._ordered_passes([ring], np.array([1.1, 1.1]), [True])
+    (rolled, _, _), = bp._ordered_passes([ring], np.array([1.1, 1.1]), [True])
     assert np.allclose(rolled[0], [1.0, 1.0])
     assert shapely.LinearRing(rolled).is_ccw == shapely.LinearRing(ring).is_ccw
 
@@ -204,7 +205,7 @@ def test_the_first_ring_round_a_round_island_is_the_swept_discs_offset():
     lp = bp._sample_loop(island, req, hole=True)
     P = lp.P
     into = np.column_stack([lp.normal * PLATE, np.zeros(len(P))])
-    bend = bp._edge_bend(plane, P, into)
+    bend = hole_rings.edge_bend(plane, P, into)
     inscribed = rho * math.cos(math.pi / 48)  # the 48-gon's edges lie a little inside the circle
     assert bend == pytest.approx(np.full(len(P), 1.0 / rho), rel=0.02)
     expected = math.sqrt((inscribed + bp.HOLE_CLEARANCE_MM + R) ** 2 - R**2) - inscribed
@@ -223,5 +224,5 @@ def test_a_straight_loop_on_a_curved_surface_does_not_bend():
     lp = bp._sample_loop(island, req, hole=True)
     d = saddle.derivatives(lp.P[:, 0], lp.P[:, 1], order=1)
     into = lp.normal[:, :1] * d.Su + lp.normal[:, 1:] * d.Sv
-    bend = bp._edge_bend(saddle, lp.P, into)
+    bend = hole_rings.edge_bend(saddle, lp.P, into)
     assert np.abs(bend).max() < 0.01

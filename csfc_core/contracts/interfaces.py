@@ -148,8 +148,9 @@ class StripModel(Protocol):
     def width_uv(self, u: Any, v: Any, du: Any, dv: Any) -> FloatArray:
         """:meth:`width` for a feed given in parameter space, ``du Su + dv Sv``."""
 
-    def pass_width_uv(self, u: Any, v: Any, du: Any, dv: Any) -> FloatArray:
-        """:meth:`width_uv` as one pass cuts it: narrowed where the tool swept over the true surface cuts less."""
+    def pass_width_uv(self, u: Any, v: Any, du: Any, dv: Any, min_lead: float = 0.0) -> FloatArray:
+        """:meth:`width_uv` as one pass cuts it: narrowed where the tool swept over the true surface cuts less;
+        the tool leaning at least ``min_lead`` (rad)."""
 
     def chord(self, uv_a: Any, uv_b: Any) -> FloatArray:
         """Distance in space between two parameter points, ``|S(b) - S(a)|``."""
@@ -166,8 +167,10 @@ class StripModel(Protocol):
     def footprint_outline(self, u: Any, v: Any, feed: Any, directions: int = 32) -> FloatArray:
         """``(..., directions, 3)`` tangent offsets from the CC point whose convex polygon holds a pass's footprint for ``feed``."""
 
-    def edge_offset(self, u: Any, v: Any, feed: Any, side: Any, edge_kappa: Any, clearance: float) -> tuple[FloatArray, FloatArray]:
-        """How far from a boundary edge on ``side`` (+1 left) a pass fed along ``feed`` runs so that its footprint stops ``clearance`` short of it, and that footprint's trail."""
+    def edge_offset(self, u: Any, v: Any, feed: Any, side: Any, edge_kappa: Any, clearance: float,
+                    min_lead: float = 0.0) -> tuple[FloatArray, FloatArray]:
+        """How far from a boundary edge on ``side`` (+1 left) a pass fed along ``feed`` runs so that its footprint stops
+        ``clearance`` short of it, and that footprint's trail; the tool leaning at least ``min_lead`` (rad)."""
 
     def best_direction(self, u: Any, v: Any, samples: int = 72) -> tuple[FloatArray, FloatArray]:
         """Unit feed giving the widest strip, and that width ``w_max``."""
@@ -262,11 +265,14 @@ class OrientationPolicy(Plugin):
     @abstractmethod
     def orient(self, request: OrientRequest) -> Toolpath:
         """Return the path with ``tips``, ``axes``, ``lead_rad`` and ``tilt_rad`` for every point
-        (it may insert points, e.g. to turn the axis gradually)."""
+        (it may insert points, e.g. to turn the axis gradually), leaning at least the path's
+        ``min_lead_rad`` where it has one."""
 
     @abstractmethod
-    def pose(self, uv: FloatArray, feed: FloatArray) -> Poses:
-        """Poses of CC points ``uv`` (N, 2) with 3-D feed directions (N, 3), after :meth:`orient`."""
+    def pose(self, uv: FloatArray, feed: FloatArray, min_lead: FloatArray | None = None) -> Poses:
+        """Poses of CC points ``uv`` (N, 2) with 3-D feed directions (N, 3), after :meth:`orient`; the
+        tool leaning at least ``min_lead`` (N,) rad where that is given and finite
+        (:attr:`Toolpath.min_lead_rad`)."""
 
 
 # ------------------------------------------------------------------ machines

@@ -159,6 +159,9 @@ class Toolpath:
     is the :class:`MoveKind` of the move that *arrives* at point ``k``.
     Orientation fills ``axes`` (unit tool axis, tip to spindle) and ``tips``
     (CL points: the tool tip, APT convention) and ``lead_rad``/``tilt_rad``.
+    ``min_lead_rad`` is the least lead a path strategy asks for at a point
+    (NaN: none; the passes round a hole ask for one, see the path plugins'
+    boundary passes); orientation leans the tool at least that far.
     Points that are not on the surface (rapid and retract positions) have NaN
     ``uv``.
     """
@@ -173,11 +176,15 @@ class Toolpath:
     lead_rad: FloatArray | None = None
     tilt_rad: FloatArray | None = None
     cells: NDArray[np.int64] | None = None
+    min_lead_rad: FloatArray | None = None
     info: dict[str, Any] = field(default_factory=dict)
+
+    #: The per-row fields besides ``points``.
+    ROWS: ClassVar[tuple[str, ...]] = ("uv", "normals", "feed", "kinds", "axes", "tips", "lead_rad", "tilt_rad", "cells", "min_lead_rad")
 
     def __post_init__(self) -> None:
         n = len(self.points)
-        for name in ("uv", "normals", "feed", "kinds", "axes", "tips", "lead_rad", "tilt_rad", "cells"):
+        for name in self.ROWS:
             value = getattr(self, name)
             if value is not None and len(value) != n:
                 raise ValueError(f"Toolpath.{name} has {len(value)} rows, points has {n}")

@@ -169,8 +169,9 @@ def _midpoints(path: Toolpath, seg: NDArray[np.int_], orienter: OrientationPolic
     # (both ends at the same point) is split by blending its poses, as the orientation stage made it.
     moved = np.linalg.norm(path.points[b] - path.points[a], axis=1) > 1e-9
     on = np.all(np.isfinite(uv), axis=1) & moved
+    floor = None if path.min_lead_rad is None else np.fmax(path.min_lead_rad[a], path.min_lead_rad[b])
     if np.any(on):
-        p = orienter.pose(uv[on], feed[on])
+        p = orienter.pose(uv[on], feed[on]) if floor is None else orienter.pose(uv[on], feed[on], min_lead=floor[on])
         # Where the tip jumps between the ends (a flat end whose contact crosses its bottom as the
         # lead turns through zero), the surface pose's tip lands near one end and halving never
         # converges: there the new point is the middle of the straight CL move (blended axis), which
@@ -186,6 +187,7 @@ def _midpoints(path: Toolpath, seg: NDArray[np.int_], orienter: OrientationPolic
         "uv": uv, "points": points, "normals": normals, "feed": feed, "tips": tips,
         "axes": axes, "lead_rad": lead, "tilt_rad": tilt, "kinds": path.kinds[b],
         "cells": np.full(len(seg), -1) if path.cells is None or path.cells.ndim == 1 else np.full((len(seg), path.cells.shape[1]), -1),
+        "min_lead_rad": floor,
     }
 
 
@@ -193,7 +195,7 @@ def _insert_after(path: Toolpath, seg: NDArray[np.int_], rows: dict[str, FloatAr
     fields = {}
     for name, new in rows.items():
         old = getattr(path, name)
-        if old is None:
+        if old is None or new is None:
             fields[name] = None
             continue
         fields[name] = np.insert(old, seg + 1, new.astype(old.dtype), axis=0)

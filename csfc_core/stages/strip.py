@@ -75,6 +75,11 @@ CHUNK_POINTS = 32768
 BEST_CHUNK = 2048
 
 
+def _at_least(lead: FloatArray, min_lead: float) -> FloatArray:
+    """``lead`` raised to ``min_lead`` where it is below; NaN (no gouge-free pose) stays NaN."""
+    return np.where(lead < min_lead, min_lead, lead) if min_lead > 0 else lead
+
+
 def _unit(a: FloatArray) -> FloatArray:
     length = np.linalg.norm(a, axis=-1, keepdims=True)
     return a / np.where(length > 1e-300, length, np.nan)
@@ -348,29 +353,33 @@ class ScallopStrip:
         wl, wr = self.halfwidths(u, v, feed)
         return wl + wr
 
-    def width_uv(self, u: ArrayLike, v: ArrayLike, du: ArrayLike, dv: ArrayLike) -> FloatArray:
-        """:meth:`width` for the feed ``du Su + dv Sv`` given in parameter space."""
+    def width_uv(self, u: ArrayLike, v: ArrayLike, du: ArrayLike, dv: ArrayLike, min_lead: float = 0.0) -> FloatArray:
+        """:meth:`width` for the feed ``du Su + dv Sv`` given in parameter space, the tool leaning
+        at least ``min_lead`` (rad; a pass that asks for more lead than the strip's own)."""
         u, v, du, dv = np.broadcast_arrays(*(np.asarray(a, float) for a in (u, v, du, dv)))
         self._ensure_lead_field()
         (w,) = _in_chunks(
-            self._width_uv_flat, u.size, CHUNK_POINTS, u.ravel(), v.ravel(), du.ravel(), dv.ravel(), threads=self._threads
+            lambda *a: self._width_uv_flat(*a, min_lead=min_lead), u.size, CHUNK_POINTS,
+            u.ravel(), v.ravel(), du.ravel(), dv.ravel(), threads=self._threads,
         )
         return w.reshape(u.shape)
 
-    def _width_uv_flat(self, u, v, du, dv) -> tuple[FloatArray]:
+    def _width_uv_flat(self, u, v, du, dv, min_lead: float = 0.0) -> tuple[FloatArray]:
         g = self.geometry(u, v)
         feed = du[..., None] * g.d.Su + dv[..., None] * g.d.Sv
-        wl, wr = self._halfwidths_from(g, feed, self._lead_from(g, u, v, feed))
+        wl, wr = self._halfwidths_from(g, feed, _at_least(self._lead_from(g, u, v, feed), min_lead))
         return (wl + wr,)
 
-    def pass_width_uv(self, u: ArrayLike, v: ArrayLike, du: ArrayLike, dv: ArrayLike) -> FloatArray:
+    def pass_width_uv(self, u: ArrayLike, v: ArrayLike, du: ArrayLike, dv: ArrayLike, min_lead: float = 0.0) -> FloatArray:
         """The strip one pass cuts for the feed ``du Su + dv Sv``: :meth:`width_uv`, narrowed by
         the swept model's factor (:meth:`swept_factor`) where the job uses it, as
         :meth:`spacing_limit` narrows the tracks' spacing. Passes placed by their own strip (contour
         passes along a loop, rest passes) need it: the local model takes the curvature across the
         feed only, and a flat end's disc, trailing the contact point, also meets the surface's bend
-        along the feed (on a saddle crossed along its convex direction it cuts up to a fifth less)."""
-        w = self.width_uv(u, v, du, dv)
+        along the feed (on a saddle crossed along its convex direction it cuts up to a fifth less).
+        ``min_lead`` as for :meth:`width_uv` (the factor is the strip's own lead's: a larger lead
+        lifts the heel, so the factor can only be nearer 1)."""
+        w = self.width_uv(u, v, du, dv, min_lead)
         if not self.swept:
             return w
         u, v, du, dv = np.broadcast_arrays(*(np.asarray(a, float) for a in (u, v, du, dv)))
@@ -456,17 +465,18 @@ class ScallopStrip:
         return left, right
 
     def edge_offset(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike, side: ArrayLike, edge_kappa: ArrayLike,
-                    clearance: float) -> tuple[FloatArray, FloatArray]:
+                    clearance: float, min_lead: float = 0.0) -> tuple[FloatArray, FloatArray]:
         """How far from a boundary edge (mm) a pass fed along ``feed`` (3-D, with its sense) at
         (u, v) runs so that its footprint stops ``clearance`` short of the edge, the edge on the
         ``side`` (+1: left, ``n x feed``; -1: right) and curving by ``edge_kappa`` (1/mm, > 0 round
         a convex island); and how far behind the CC point its footprint is widest that way
         (:func:`csfc_core.stages.footprint.edge_offset`, posed as :meth:`pose` poses the tool, on
-        the surface's own second fundamental form in the pass's frame)."""
+        the surface's own second fundamental form in the pass's frame), the tool leaning at least
+        ``min_lead`` (rad)."""
         u, v, feed = self._broadcast(u, v, feed)
         self._ensure_lead_field()
         g = self.geometry(u, v)
-        lead = self._lead_from(g, u, v, feed, for_strip=False, sense=True)  # NaN (no pose): NaN offset
+        lead = _at_least(self._lead_from(g, u, v, feed, for_strip=False, sense=True), min_lead)  # NaN (no pose): NaN offset
         t = feed - _dot(feed, g.n)[..., None] * g.n
         t = t / np.linalg.norm(t, axis=-1, keepdims=True)
         left = np.cross(g.n, t)

@@ -122,7 +122,8 @@ class Orienter:
         self._keep_out = _keep_out_points(surface, region)
         self._probe = GougeProbe(surface, cutter.cutter, region) if options.gouge_check else None
 
-    def _raw_pose(self, uv: FloatArray, feed: FloatArray, extra_lead: FloatArray | None = None) -> Poses:
+    def _raw_pose(self, uv: FloatArray, feed: FloatArray, extra_lead: FloatArray | None = None,
+                  min_lead: FloatArray | None = None) -> Poses:
         u, v = uv[:, 0], uv[:, 1]
         d = self.surface.derivatives(u, v, order=1)
         normal = _unit(np.cross(d.Su, d.Sv))
@@ -130,14 +131,17 @@ class Orienter:
         lead, tilt = self.strip.orientation(u, v, feed)
         lead = np.broadcast_to(np.asarray(lead, float), u.shape).copy()
         tilt = np.broadcast_to(np.asarray(tilt, float), u.shape).copy()
+        if min_lead is not None:
+            lead = np.where(lead < min_lead, min_lead, lead)  # NaN stays NaN, and asks for nothing
         if extra_lead is not None:
             lead = lead + extra_lead
         tips, axes = self.cutter.tool_pose(d.S, normal, feed, lead, tilt)
         return Poses(d.S, normal, feed, tips, axes, lead, tilt)
 
-    def pose(self, uv: FloatArray, feed: FloatArray) -> Poses:
-        """Gouge-free orientation of CC points ``uv`` (N, 2) with 3-D feed directions (N, 3)."""
-        out = self._raw_pose(uv, feed)
+    def pose(self, uv: FloatArray, feed: FloatArray, min_lead: FloatArray | None = None) -> Poses:
+        """Gouge-free orientation of CC points ``uv`` (N, 2) with 3-D feed directions (N, 3), the
+        lead at least ``min_lead`` (N,) rad where it is finite."""
+        out = self._raw_pose(uv, feed, min_lead=min_lead)
         if self._probe is None or len(uv) == 0:
             return out
         opts = self.options
@@ -158,7 +162,8 @@ class Orienter:
                     field="cutter.radius",
                 )
             extra[bad] += step
-            out.assign(bad, self._raw_pose(uv[bad], feed[bad], extra_lead=extra[bad]))
+            out.assign(bad, self._raw_pose(uv[bad], feed[bad], extra_lead=extra[bad],
+                                           min_lead=None if min_lead is None else min_lead[bad]))
             bad = bad[self.gouge_depth(out.tips[bad], out.axes[bad]) > clear]
         return out
 
@@ -230,7 +235,8 @@ def orient_path(
 
 def _planned_lead(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_]) -> FloatArray:
     lead, _ = orienter.strip.orientation(path.uv[on, 0], path.uv[on, 1], path.feed[on])
-    return np.asarray(lead, float)
+    lead = np.asarray(lead, float)
+    return lead if path.min_lead_rad is None else np.fmax(lead, path.min_lead_rad[on])
 
 
 #: A change of feed direction larger than this is a turn of the path, taken on the spot.
@@ -361,13 +367,16 @@ def _sweep_chain_ends(path: Toolpath, orienter: Orienter) -> Toolpath:
     cells = path.cells[src].copy() if path.cells is not None else None
     if cells is not None:
         cells[added] = -1
-    return Toolpath(path.uv[src], path.points[src], path.normals[src], feed, kinds, cells=cells, info=dict(path.info))
+    min_lead = path.min_lead_rad[src] if path.min_lead_rad is not None else None
+    return Toolpath(path.uv[src], path.points[src], path.normals[src], feed, kinds, cells=cells, min_lead_rad=min_lead,
+                    info=dict(path.info))
 
 
 def _poses(orienter: Orienter, path: Toolpath, poses: Poses, rows: NDArray[np.int_]) -> Poses:
     """Orient the points ``rows`` of ``path`` into ``poses`` (in place) and return it."""
     if len(rows):
-        poses.assign(rows, orienter.pose(path.uv[rows], path.feed[rows]))
+        floor = None if path.min_lead_rad is None else path.min_lead_rad[rows]
+        poses.assign(rows, orienter.pose(path.uv[rows], path.feed[rows], min_lead=floor))
     return poses
 
 
@@ -413,8 +422,9 @@ def _insert(
         points[new] = d.S
         normals[new] = _unit(np.cross(d.Su, d.Sv))
     cells = path.cells[seg] if path.cells is not None else None
+    min_lead = path.min_lead_rad[seg] if path.min_lead_rad is not None else None  # a segment's points ask as its end does
     source_row = np.where(original, seg, -1)
-    return Toolpath(uv, points, normals, feed, kinds, cells=cells, info=dict(path.info)), source_row
+    return Toolpath(uv, points, normals, feed, kinds, cells=cells, min_lead_rad=min_lead, info=dict(path.info)), source_row
 
 
 def _turned(f0: FloatArray, f1: FloatArray, normal: FloatArray, t: FloatArray) -> FloatArray:
@@ -469,7 +479,7 @@ class GougeFreeOrientation(OrientationPolicy):
             source=request.source, orienter=self._orienter,
         )
 
-    def pose(self, uv: FloatArray, feed: FloatArray) -> Poses:
+    def pose(self, uv: FloatArray, feed: FloatArray, min_lead: FloatArray | None = None) -> Poses:
         if self._orienter is None:
             raise RuntimeError("orient() must run before pose()")
-        return self._orienter.pose(uv, feed)
+        return self._orienter.pose(uv, feed, min_lead)

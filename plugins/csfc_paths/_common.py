@@ -360,6 +360,16 @@ def _in_path_order(
     return parts, ranges
 
 
+def _min_leads(n: int, ranges: list[list[int]], leads: Sequence[float]) -> FloatArray:
+    """Per point of a path of ``n`` points, the least lead (rad) of the chain it lies on (chain
+    ``k`` spans ``ranges[k]``); NaN where the chain asks for none, and in the air."""
+    out = np.full(n, np.nan)
+    for (start, stop), lead in zip(ranges, leads):
+        if lead > 0:
+            out[start:stop] = lead
+    return out
+
+
 #: :func:`assemble`'s ``plan`` when the strategy has not made the boundary plan (None is a plan:
 #: nothing to do at the boundary).
 PLAN_UNKNOWN = object()
@@ -383,12 +393,13 @@ def assemble(
     chains, end_points = extend_cell_ends(request, chains)
     if plan is PLAN_UNKNOWN:
         plan = boundary_plan(request)
-    finished, boundary_info = finish_boundaries(request, [(c.uv, c.cells) for c in chains], plan)
+    finished, leads, boundary_info = finish_boundaries(request, [(c.uv, c.cells) for c in chains], plan)
     nodes = active_nodes(request.grid.active)
     spurred, spurs = add_spurs(request, finished, nodes, *((None, None) if plan is None else (plan.zone, plan.keep_out)))
     if plan is not None:
         rest = finish_rest(request, [uv for uv, _ in spurred], plan)
         spurred = list(spurred) + rest
+        leads = leads + [0.0] * len(rest)
         boundary_info["rest_passes"] = len(rest)
     chains = [Chain(uv=uv, cells=cells) for uv, cells in spurred]
     dense_uv, dense_cells, added = _densify_chains(request, chains)
@@ -428,6 +439,7 @@ def assemble(
         feed=F_out,
         kinds=K_out.astype(np.int8),
         cells=C_out.astype(np.int64),
+        min_lead_rad=_min_leads(len(uv_out), ranges, leads),
         info=out_info,
     )
     out_info["cutting_length_mm"] = path.metrics()["cutting_length_mm"]

@@ -21,7 +21,7 @@ and :func:`~._common.assemble` passes every strategy's chains through
   zone is finished by passes that follow the hole, feeding along it in one
   sense: the first where its footprint, swept along the hole, stops
   :data:`HOLE_CLEARANCE_MM` short of it (:meth:`StripModel.edge_offset`, for
-  the sense whose cut reaches further, :func:`_hole_side`), the last on the
+  the sense whose cut reaches further, :func:`.hole_rings.hole_side`), the last on the
   zone's edge ``D``, and as many between as keep neighbouring passes no more
   than a strip width ``w`` apart (``w``: :meth:`StripModel.pass_width_uv`,
   the strip one pass cuts). Where the tool trails its contact point the
@@ -57,17 +57,13 @@ from shapely.geometry import Polygon
 from csfc_core.contracts.geometry import uv_step
 from csfc_core.contracts.interfaces import PathRequest
 
-from .pass_points import CORNER_DEG, _carried_past_corners, _closed, _uv_steps, pass_cc_points
+from .hole_rings import HOLE_CLEARANCE_MM, edge_bend, ring_lead
+from .pass_points import _carried_past_corners, _closed, _uv_steps, pass_cc_points
 
 FloatArray = NDArray[np.float64]
 
 #: Round-join directions per vertex (an offset corner of up to 180 degrees).
 _FAN = 8
-#: The first pass round a hole leaves it this much (mm) more than half a strip: the strip is
-#: modelled for a straight pass, and round a tightly curved loop (the ends of the ``pocket``
-#: example's islands) the footprint reaches up to 0.2 mm further in. A clearance below the
-#: verifier's edge margin (0.5 mm) costs no judged coverage.
-HOLE_CLEARANCE_MM = 0.25
 #: Loop edges (a quarter strip width each) either side over which the footprint's reach, which
 #: jumps by a sampling step from edge to edge, is bounded smoothly (:func:`_smooth_upper`).
 _REACH_WINDOW = 4
@@ -88,6 +84,7 @@ class _Loop:
     side: FloatArray | None = None  # (k,) how far a pass fed along it in ``sense`` cuts towards it (mm; holes)
     sense: int = 1  # +1: the passes feed in the order of P, -1: against it
     trail: FloatArray | None = None  # (k,) how far behind its CC point the first pass cuts nearest the hole (mm)
+    lead: float = 0.0  # the least lead (rad) of the passes round it (:func:`.hole_rings.ring_lead`; 0: the strip's own)
 
 
 @dataclass
@@ -102,9 +99,11 @@ class BoundaryPlan:
     step_mm: float  # spacing of the passes' reference points
     half_mm: float = 0.0  # the narrowest half strip along the loops
     #: Per pass: False for one led by its trail (:func:`.pass_points.leading_cc_points`); True for a pass round a
-    #: hole, placed for its sense of feed and its footprint's sweep (:func:`_hole_side`) and carried
+    #: hole, placed for its sense of feed and its footprint's sweep (:func:`.hole_rings.hole_side`) and carried
     #: past its corners (:func:`_carried_past_corners`): its sense is kept when the passes are ordered.
     fixed_sense: list[bool] | None = None
+    #: Per pass: the least lead (rad) it runs at (:func:`.hole_rings.ring_lead`; 0: the strip's own).
+    min_lead: list[float] | None = None
 
 
 def _in_surface_normals(surface, uv: FloatArray, d_uv: FloatArray) -> FloatArray:
@@ -158,58 +157,11 @@ def _sample_loop(loop: FloatArray, request: PathRequest, *, hole: bool) -> _Loop
     if hole:
         reach = _smooth_upper(_filled(np.asarray(strip.footprint_reach(mid[:, 0], mid[:, 1]), float), 2 * half.max()))
         reach = np.maximum(reach, half)
-        side, trail, sense = _hole_side(request, P, mid, tang, normal)
-        return _Loop(P, normal, half, reach, np.minimum(_filled(side, half.max()), reach), sense, np.nan_to_num(trail))
+        lead, side, trail, sense = ring_lead(request, P, mid, tang, normal)
+        if lead > 0:  # the passes round it lean further, and cut narrower strips
+            half = 0.5 * _filled(np.asarray(strip.pass_width_uv(mid[:, 0], mid[:, 1], tang[:, 0], tang[:, 1], lead), float), 2 * step)
+        return _Loop(P, normal, half, reach, np.minimum(_filled(side, half.max()), reach), sense, np.nan_to_num(trail), lead)
     return _Loop(P, normal, half, reach)
-
-
-def _hole_side(request: PathRequest, P: FloatArray, mid: FloatArray, tang: FloatArray, normal: FloatArray) -> tuple[FloatArray, FloatArray, int]:
-    """Per edge of a hole's loop, how far (mm) the first pass round it runs off it so that what
-    it finishes stops :data:`HOLE_CLEARANCE_MM` short of it (:meth:`StripModel.edge_offset`, for
-    the loop's bend there), and that footprint's trail; for the sense of feed the passes round
-    the hole take: the one with the larger offset (at the median), whose strip reaches further
-    into the band, so that fewer passes finish it.
-
-    Half the pass width would not do: that spaces neighbouring passes. A flat end's disc
-    trailing over the bend along the feed cuts one side wider than the other, and which side
-    depends on the sense; round a convex island the trailing footprint swings wide of it (on the
-    saddle with a round island of radius 2.6 mm: 2.3 mm for a ring, 2.4 for a straight edge, 3.1
-    the other way round; a ring at half the pass width left a band 0.6-1.0 mm wide uncut).
-    """
-    d = request.surface.derivatives(mid[:, 0], mid[:, 1], order=1)
-    feed = tang[:, :1] * d.Su + tang[:, 1:] * d.Sv
-    n = request.surface.normal(mid[:, 0], mid[:, 1])
-    into = normal[:, :1] * d.Su + normal[:, 1:] * d.Sv
-    hole_left = np.einsum("ij,ij->i", np.cross(n, feed), into) < 0  # left of the feed along P
-    kappa = _edge_bend(request.surface, P, into)
-    found = []
-    for sense in (1, -1):
-        side = np.where(hole_left == (sense > 0), 1.0, -1.0)
-        found.append(tuple(np.asarray(x, float) for x in request.strip.edge_offset(
-            mid[:, 0], mid[:, 1], sense * feed, side, kappa, HOLE_CLEARANCE_MM)))
-    (plus, trail_plus), (minus, trail_minus) = found
-    if np.nanmedian(minus) > np.nanmedian(plus):
-        return minus, trail_minus, -1
-    return plus, trail_plus, 1
-
-
-def _edge_bend(surface, P: FloatArray, into: FloatArray) -> FloatArray:
-    """Per edge ``P[k] -> P[k + 1]`` of a closed loop, its curvature (1/mm on the surface; > 0 where
-    it turns away from ``into``, the side the passes run on: round a convex island), the mean of
-    its two vertices' turns over the edges beside them; a corner's turn (over :data:`CORNER_DEG`)
-    counts as none: the mitred passes run straight on past it."""
-    S = surface.point(P[:, 0], P[:, 1])
-    e = np.roll(S, -1, axis=0) - S
-    length = np.linalg.norm(e, axis=1)
-    # The turn within the surface (geodesic): both edges projected on the tangent plane at the
-    # vertex, or a straight loop on a curved surface would count the surface's own bend.
-    n = surface.normal(P[:, 0], P[:, 1])
-    t, before = (_unit_rows(x - np.einsum("ij,ij->i", x, n)[:, None] * n) for x in (e, np.roll(e, 1, axis=0)))
-    turn = np.arccos(np.clip(np.einsum("ij,ij->i", before, t), -1.0, 1.0))
-    # Turning away from the pass's side (the change of the tangent points against `into`) is convex.
-    sign = np.where(np.einsum("ij,ij->i", t - before, 0.5 * (into + np.roll(into, 1, axis=0))) < 0, 1.0, -1.0)
-    vertex = np.where(turn < np.radians(CORNER_DEG), sign * turn, 0.0) / np.maximum(0.5 * (length + np.roll(length, 1)), 1e-300)
-    return 0.5 * (vertex + np.roll(vertex, -1))
 
 
 def _smooth_upper(values: FloatArray, window: int = _REACH_WINDOW) -> FloatArray:
@@ -223,10 +175,6 @@ def _smooth_upper(values: FloatArray, window: int = _REACH_WINDOW) -> FloatArray
     idx = (np.arange(n)[:, None] + k[None, :]) % n
     upper = values[idx].max(axis=1)
     return upper[idx].mean(axis=1)
-
-
-def _unit_rows(x: FloatArray) -> FloatArray:
-    return x / np.maximum(np.linalg.norm(x, axis=1), 1e-300)[:, None]
 
 
 def _band(lp: _Loop, dist: FloatArray, surface, seam: float, mitre: bool = False) -> shapely.Geometry:
@@ -310,7 +258,7 @@ def _grown_hole(hole: FloatArray, band: shapely.Geometry) -> shapely.Geometry:
 
 def _hole_distances(lp: _Loop) -> list[FloatArray]:
     """Per-edge offsets of the passes round one hole: first where its footprint stops the clearance
-    short of the hole (:func:`_hole_side`), the reach last, evenly between, so that neighbouring
+    short of the hole (:func:`.hole_rings.hole_side`), the reach last, evenly between, so that neighbouring
     passes are at most w apart."""
     first = lp.half + HOLE_CLEARANCE_MM if lp.side is None else lp.side
     extra = np.maximum(lp.reach - first, 0.0)
@@ -460,7 +408,7 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
     smooth = PASS_SMOOTHING_MM * scale
     keep = shapely.union_all([g[-1] for g in grown]) if grown else Polygon()
     zone = _without_slivers(shapely.make_valid(inner.difference(keep)), (half_min * scale) ** 2)
-    passes, per_loop, fixed = [], [], []
+    passes, per_loop, fixed, leads = [], [], [], []
     # The contour passes know their feed, so each is kept off the islands by its own footprint
     # (footprint_clear), not by the any-feed reach that keeps the pattern off.
     islands = [Polygon(h) for h in holes]
@@ -469,9 +417,10 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
         passes += clear_lines(request, _lines(outer_line, smooth), shapely.union_all(islands) if islands else None, step_uv)
         per_loop.append(len(passes))
         fixed += [False] * len(passes)
+        leads += [0.0] * len(passes)
     for k, rings in enumerate(grown):
         others = shapely.union_all([h for m, h in enumerate(islands) if m != k]) if len(islands) > 1 else None
-        # Placed for their sense of feed (_hole_side), they keep it, and they run on past their corners.
+        # Placed for their sense of feed (hole_rings.hole_side), they keep it, and they run on past their corners.
         trail = float(np.max(loops[k].trail, initial=0.0))
         lines = [_carried_past_corners(request, _fed_along(line, loops[k]), trail)
                  for ring in reversed(rings) for line in _lines(shapely.intersection(ring.exterior, inner), smooth)]
@@ -479,13 +428,14 @@ def boundary_plan(request: PathRequest) -> BoundaryPlan | None:
         passes += found
         per_loop.append(len(found))
         fixed += [True] * len(found)
+        leads += [loops[k].lead] * len(found)
     keep_out = None
     if holes:
         keep_out = shapely.make_valid(keep.buffer(-tol))
         shapely.prepare(keep_out)
     shapely.prepare(zone)
     reach = max((float(lp.reach.max()) for lp in loops), default=0.0)
-    return BoundaryPlan(zone, keep_out, passes, per_loop, reach, min(0.25 * half_min, 0.25), half_min, fixed)
+    return BoundaryPlan(zone, keep_out, passes, per_loop, reach, min(0.25 * half_min, 0.25), half_min, fixed, leads)
 
 
 def _fed_along(line: FloatArray, lp: _Loop) -> FloatArray:
@@ -569,18 +519,18 @@ def _kept_in_zone(chain_uv: FloatArray, cells, plan: BoundaryPlan, uv_tol: float
 
 
 def _ordered_passes(passes: Sequence[FloatArray], here: FloatArray | None,
-                    fixed_sense: Sequence[bool] | None = None) -> list[tuple[FloatArray, bool]]:
+                    fixed_sense: Sequence[bool] | None = None) -> list[tuple[FloatArray, bool, int]]:
     """The passes in nearest-neighbour order from ``here``, each with its ``fixed_sense`` entry
-    (:attr:`BoundaryPlan.fixed_sense`); a closed one starts at its point nearest to the tool,
-    an open one at its nearer end (at its first point if its sense is kept)."""
+    (:attr:`BoundaryPlan.fixed_sense`) and its index in ``passes``; a closed one starts at its
+    point nearest to the tool, an open one at its nearer end (at its first point if its sense is kept)."""
     fixed = list(fixed_sense) if fixed_sense is not None else [False] * len(passes)
-    left, out = list(zip(passes, fixed)), []
+    left, out = list(zip(passes, fixed, range(len(passes)))), []
     while left:
         if here is None:
             k = 0
         else:
-            k = int(np.argmin([np.linalg.norm((p if not f or _closed(p) else p[:1]) - here, axis=1).min() for p, f in left]))
-        ring, kept = left.pop(k)
+            k = int(np.argmin([np.linalg.norm((p if not f or _closed(p) else p[:1]) - here, axis=1).min() for p, f, _ in left]))
+        ring, kept, index = left.pop(k)
         if len(ring) > 2 and np.allclose(ring[0], ring[-1]):
             loop = ring[:-1]
             if here is not None:
@@ -588,23 +538,24 @@ def _ordered_passes(passes: Sequence[FloatArray], here: FloatArray | None,
             ring = np.vstack([loop, loop[:1]])
         elif not kept and here is not None and np.linalg.norm(ring[-1] - here) < np.linalg.norm(ring[0] - here):
             ring = ring[::-1]
-        out.append((ring, kept))
+        out.append((ring, kept, index))
         here = ring[-1]
     return out
 
 
 
 
-def finish_boundaries(request: PathRequest, chains: Sequence[tuple], plan: BoundaryPlan | None = None) -> tuple[list[tuple], dict]:
+def finish_boundaries(request: PathRequest, chains: Sequence[tuple], plan: BoundaryPlan | None = None) -> tuple[list[tuple], list[float], dict]:
     """Chains kept in the zone (moved, split), followed by the contour passes.
 
     ``chains`` are ``(uv, cells)`` pairs (``cells`` may be None), ``plan`` the
-    region's :func:`boundary_plan` (None: nothing to do). Returns the new pairs and ``info`` entries (``contour_passes``,
-    ``cc_points_moved``, ``chain_splits``, ``footprint_reach_mm``,
-    ``contour_length_mm``). A rectangle without holes is returned unchanged.
+    region's :func:`boundary_plan` (None: nothing to do). Returns the new pairs, the least
+    lead (rad; 0: the strip's own) each runs at (:attr:`BoundaryPlan.min_lead`), and ``info``
+    entries (``contour_passes``, ``cc_points_moved``, ``chain_splits``, ``footprint_reach_mm``,
+    ``contour_length_mm``, ``contour_min_lead_deg``). A rectangle without holes is returned unchanged.
     """
     if plan is None:
-        return list(chains), {}
+        return list(chains), [0.0] * len(chains), {}
     uv_tol = 1e-9 * max(1.0, float(np.abs(np.asarray(request.region.bounds)).max()))
     out, moved, splits = [], 0, 0
     for uv, cells in chains:
@@ -613,11 +564,14 @@ def finish_boundaries(request: PathRequest, chains: Sequence[tuple], plan: Bound
         moved, splits = moved + m, splits + s
     passes = _ordered_passes(plan.passes, out[-1][0][-1] if out else None, plan.fixed_sense)
     length = 0.0
-    for ring, fixed in passes:
+    pass_leads = plan.min_lead or [0.0] * len(plan.passes)
+    leads = [0.0] * len(out)
+    for ring, fixed, index in passes:
         ring = pass_cc_points(request, ring, plan.step_mm, lead=not fixed)
         S = request.surface.point(ring[:, 0], ring[:, 1])
         length += float(np.linalg.norm(np.diff(S, axis=0), axis=1).sum())
         out.append((ring, np.full((len(ring), 2), -1, dtype=np.int64)))
+        leads.append(float(pass_leads[index]))
     info = {
         "contour_passes": len(passes),
         "contour_passes_per_loop": plan.passes_per_loop,
@@ -625,5 +579,6 @@ def finish_boundaries(request: PathRequest, chains: Sequence[tuple], plan: Bound
         "footprint_reach_mm": plan.reach_mm,
         "cc_points_moved": moved,
         "chain_splits": splits,
+        "contour_min_lead_deg": sorted({round(float(np.degrees(x)), 3) for x in pass_leads if x > 0}),
     }
-    return out, info
+    return out, leads, info
