@@ -120,7 +120,7 @@ def matrix(registry, args) -> dict:
     for surface in _subset(args.surfaces, list(trimmed.SURFACES), "surfaces"):
         for region in _subset(args.regions, list(trimmed.REGIONS), "regions"):
             for cutter in _subset(args.cutters, trimmed.CUTTERS, "cutters"):
-                text = trimmed.job_text(surface, region, cutter)
+                text = trimmed.job_text(surface, region, cutter, scallop=args.scallop)
                 for grid in _subset(args.grids, trimmed.GRIDS, "grids"):
                     key = f"{surface}/{region}/{cutter}/{grid}"
                     for strategy in strategies:
@@ -141,6 +141,7 @@ def main() -> None:
     parser.add_argument("--regions", default=",".join(trimmed.REGIONS))
     parser.add_argument("--cutters", default=",".join(trimmed.CUTTERS))
     parser.add_argument("--grids", default=",".join(trimmed.GRIDS))
+    parser.add_argument("--scallop", type=float, default=0.2, help="the matrix's scallop tolerance (mm)")
     parser.add_argument("--progress", default="", help="append each matrix cell to this file as a JSON line")
     args = parser.parse_args()
     registry = default_registry()

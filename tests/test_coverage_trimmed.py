@@ -50,7 +50,7 @@ kind = "{cutter}"
 radius = 3.0
 
 [tolerance]
-scallop = 0.2
+scallop = {scallop}
 
 [grid]
 generator = "{grid}"
@@ -92,11 +92,12 @@ def _points(loop: list) -> str:
     return "[" + ", ".join(f"[{u:.5f}, {v:.5f}]" for u, v in loop) + "]"
 
 
-def job_text(surface: str, region: str, cutter: str, grid: str = "iso-parametric", strategy: str = "zigzag") -> str:
+def job_text(surface: str, region: str, cutter: str, grid: str = "iso-parametric", strategy: str = "zigzag",
+             scallop: float = 0.2) -> str:
     outer, islands = REGIONS[region]
     return TEMPLATE.format(
         size=SIZE, z=SURFACES[surface], outer=_points(outer), holes=", ".join(_points(i) for i in islands),
-        cutter=cutter, grid=grid, strategy=strategy,
+        cutter=cutter, grid=grid, strategy=strategy, scallop=f"{scallop:g}",
     )
 
 
