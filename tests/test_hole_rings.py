@@ -226,3 +226,69 @@ def test_a_straight_loop_on_a_curved_surface_does_not_bend():
     into = lp.normal[:, :1] * d.Su + lp.normal[:, 1:] * d.Sv
     bend = hole_rings.edge_bend(saddle, lp.P, into)
     assert np.abs(bend).max() < 0.01
+
+
+def test_a_first_pass_swings_sideways_by_its_trail_times_its_offsets_slope():
+    """Round a circle of radius rho on the plate, an offset ``a + b sin(theta)`` changes by at most
+    ``b / rho`` per mm along the loop, and a footprint trailing t behind its contact point swings
+    sideways by t b / rho; over the smoothing window (1 mm either side) the range of the offset
+    gives no more than that."""
+    plane = Plane(a=PLATE, b=PLATE, c=0.0, d=0.0)
+    rho, n, a, b, t = 6.0, 96, 1.5, 0.4, 0.8
+    P = _circle(rho / PLATE, n, closed=False)
+    theta = 2 * math.pi * (np.arange(n) + 0.5) / n
+    swing = hole_rings.sideways_swing(plane, P, a + b * np.sin(theta), np.full(n, t))
+    inscribed = rho * math.cos(math.pi / n)
+    assert swing == pytest.approx(t * b / inscribed, rel=0.01)
+    assert hole_rings.sideways_swing(plane, P, np.full(n, a), np.full(n, t)) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_at_a_corner_the_swing_is_the_offsets_step_over_the_smoothing_window():
+    """A square island whose sides ask for offsets a and a + step alternately: away from the
+    corners the offset is constant, but the smoothed pass cannot take the step faster than over
+    the window (2 mm): the swing is t step / 2 mm."""
+    plane = Plane(a=PLATE, b=PLATE, c=0.0, d=0.0)
+    corners = np.array([[0.4, 0.4], [0.6, 0.4], [0.6, 0.6], [0.4, 0.6]])
+    P = bp._resample(corners, plane, 0.3)
+    mid = P + 0.5 * (np.roll(P, -1, axis=0) - P)
+    side_of = np.floor(4 * ((np.arctan2(mid[:, 1] - 0.5, mid[:, 0] - 0.5) + 3 * math.pi / 4) % (2 * math.pi)) / (2 * math.pi))
+    a, step, t = 1.3, 1.2, 1.5
+    side = np.where(side_of % 2 == 0, a, a + step)
+    assert set(np.round(side, 6)) == {a, a + step}
+    swing = hole_rings.sideways_swing(plane, P, side, np.full(len(P), t))
+    assert swing == pytest.approx(t * step / (2 * pp.PASS_SMOOTHING_WINDOW_MM))
+
+
+def test_passes_round_a_hole_on_a_plane_keep_the_strips_own_lead():
+    """On a plane a flat end's footprint is the same whichever way the loop runs: no swing, no extra lead."""
+    island = _circle(6.0 / PLATE, 48, closed=False)
+    plane = Plane(a=PLATE, b=PLATE, c=0.0, d=0.0)
+    strip = ScallopStrip(plane, FlatCutter(Cutter("flat", R)), 0.05, lead_deg=3.0)
+    lp = bp._sample_loop(island, _plate(plane, [island.tolist()], strip), hole=True)
+    assert lp.lead == 0.0
+
+
+def test_passes_round_a_hole_on_the_saddle_lean_just_far_enough_to_stop_swinging():
+    """On the saddle at h = 0.05 mm a flat end at the strip's lead trails its contact point by up
+    to 1.8 mm where the loop runs one way and hardly at all the other: the first pass would
+    swing sideways by more than the clearance. The passes lean further, by the least step that
+    stops it, and cut narrower strips (their spacing is their own strip's)."""
+    saddle = Saddle()
+    island = _circle(2.6 / PLATE, 24, closed=False) + np.array([0.34 - 0.5, 0.58 - 0.5])
+    strip = ScallopStrip(saddle, FlatCutter(Cutter("flat", R)), 0.05)
+    req = _plate(saddle, [island.tolist()], strip)
+    lp = bp._sample_loop(island, req, hole=True)
+    P = lp.P
+    mid, tang = P + 0.5 * (np.roll(P, -1, axis=0) - P), np.roll(P, -1, axis=0) - P
+    own_side, own_trail, _ = hole_rings.hole_side(req, P, mid, tang, lp.normal)
+    assert hole_rings.sideways_swing(saddle, P, own_side, own_trail) > bp.HOLE_CLEARANCE_MM
+    assert lp.lead > 0
+    side, trail, _ = hole_rings.hole_side(req, P, mid, tang, lp.normal, lp.lead)
+    assert hole_rings.sideways_swing(saddle, P, side, trail) <= bp.HOLE_CLEARANCE_MM
+    less = lp.lead - math.radians(hole_rings.LEAD_STEP_DEG)
+    side, trail, _ = hole_rings.hole_side(req, P, mid, tang, lp.normal, less)
+    own = float(np.nanmax(strip.orientation(mid[:, 0], mid[:, 1], tang[:, :1] * saddle.derivatives(mid[:, 0], mid[:, 1], order=1).Su
+                                            + tang[:, 1:] * saddle.derivatives(mid[:, 0], mid[:, 1], order=1).Sv)[0]))
+    assert less < own or hole_rings.sideways_swing(saddle, P, side, trail) > bp.HOLE_CLEARANCE_MM
+    own_half = 0.5 * strip.pass_width_uv(mid[:, 0], mid[:, 1], tang[:, 0], tang[:, 1])
+    assert np.all(lp.half <= own_half + 1e-12) and np.any(lp.half < own_half - 1e-3)

@@ -142,3 +142,49 @@ def test_kinematic_error_is_bounded_by_inserted_points():
     tcp = registry.load("machine", "xyzac-trt")().build({"tcp": True, "tool_length": 0.0})
     _, _, tcp_report = limit_kinematic_error(oriented, tcp, orienter, tol)
     assert tcp_report["points_added"] == 0
+
+
+def test_a_path_that_asks_for_more_lead_gets_it_there_and_only_there():
+    """``Toolpath.min_lead_rad`` is a floor: rows asking for 12 degrees lean 12 degrees (the axis
+    12 degrees off the normal), rows asking for less than the strip's 5 degrees or nothing (NaN)
+    keep 5; the points the orientation inserts (a right-angle turn, split into steps) ask as the
+    segment's end does."""
+    s = surface(*PLANE)
+    strip, cutter = setup(s, lead=5.0)
+    u = np.linspace(0.1, 0.5, 20)
+    uv = np.vstack([np.column_stack([u, np.full_like(u, 0.5)]), np.column_stack([np.full(20, 0.5), np.linspace(0.52, 0.9, 20)])])
+    path = cc_path(s, uv)
+    floor = np.full(len(uv), np.nan)
+    floor[20:] = np.radians(12.0)
+    floor[5:10] = np.radians(2.0)
+    path.min_lead_rad = floor
+    out = orient_path(path, s, Region.whole_domain(s.domain), strip, cutter, OrientOptions(max_axis_step_deg=3.0))
+    assert len(out) > len(path)  # the turn was split
+    asked = np.nan_to_num(out.min_lead_rad) > np.radians(10.0)
+    assert asked.sum() >= 20
+    assert np.allclose(np.degrees(out.lead_rad[asked]), 12.0)
+    assert np.allclose(np.degrees(out.lead_rad[~asked]), 5.0)
+    angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", out.axes, out.normals), -1, 1)))
+    assert np.allclose(angle[asked], 12.0, atol=1e-9)
+    assert out.info["retilted_poses"] == 0  # a lead asked for is planned, not a re-tilt
+
+
+def test_points_the_kinematic_refinement_inserts_keep_the_lead_the_path_asked_for():
+    """Midpoints between two rows that ask for 15 degrees are posed at 15 degrees."""
+    s = surface(*PLANE)
+    strip, cutter = setup(s, lead=5.0)
+    u = np.linspace(0.1, 0.9, 5)
+    path = cc_path(s, np.column_stack([u, np.full_like(u, 0.5)]))
+    path.min_lead_rad = np.full(len(u), np.radians(15.0))
+    orienter = Orienter(s, strip, cutter, OrientOptions(), "test", Region.whole_domain(s.domain))
+    oriented = orient_path(path, s, Region.whole_domain(s.domain), strip, cutter, orienter=orienter)
+    from csfc_core.stages.kinematic_error import _insert_after, _midpoints
+
+    seg = np.arange(len(oriented) - 1)
+    seg = seg[np.all(np.isfinite(oriented.uv[seg]), axis=1) & np.all(np.isfinite(oriented.uv[seg + 1]), axis=1)]
+    rows = _midpoints(oriented, seg, orienter)
+    assert np.allclose(np.degrees(rows["lead_rad"]), 15.0)
+    assert np.allclose(np.degrees(rows["min_lead_rad"]), 15.0)
+    refined = _insert_after(oriented, seg, rows)
+    assert len(refined) == len(oriented) + len(seg)
+    assert np.allclose(np.degrees(refined.min_lead_rad[np.isfinite(refined.min_lead_rad)]), 15.0)

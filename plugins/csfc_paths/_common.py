@@ -397,7 +397,7 @@ def assemble(
     nodes = active_nodes(request.grid.active)
     spurred, spurs = add_spurs(request, finished, nodes, *((None, None) if plan is None else (plan.zone, plan.keep_out)))
     if plan is not None:
-        rest = finish_rest(request, [uv for uv, _ in spurred], plan)
+        rest = finish_rest(request, [uv for uv, _ in spurred], plan, leads)
         spurred = list(spurred) + rest
         leads = leads + [0.0] * len(rest)
         boundary_info["rest_passes"] = len(rest)

@@ -59,14 +59,15 @@ SLIVER_SHARE = 0.03
 _DISC = 32
 
 
-def _segments(request: PathRequest, uv: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """The chain's feed segments that move: starts, ends, (u, v) directions and half strip widths (mm)."""
+def _segments(request: PathRequest, uv: FloatArray, min_lead: float = 0.0) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The chain's feed segments that move: starts, ends, (u, v) directions and half strip widths
+    (mm), the tool leaning at least ``min_lead`` (rad; a pass round a hole may ask for more)."""
     uv = np.asarray(uv, float)
     d = np.diff(uv, axis=0)
     moving = np.linalg.norm(d, axis=1) > 0
     P, Q, d = uv[:-1][moving], uv[1:][moving], d[moving]
     mid = 0.5 * (P + Q)
-    half = 0.5 * np.nan_to_num(np.asarray(request.strip.pass_width_uv(mid[:, 0], mid[:, 1], d[:, 0], d[:, 1]), float))
+    half = 0.5 * np.nan_to_num(np.asarray(request.strip.pass_width_uv(mid[:, 0], mid[:, 1], d[:, 0], d[:, 1], min_lead), float))
     return P, Q, d, half
 
 
@@ -97,16 +98,17 @@ def _cover(request: PathRequest, P: FloatArray, Q: FloatArray, d: FloatArray, ha
 
 class _Covered:
     """What the chains so far finish (:func:`strip_cover`'s union) and their narrowest half strip
-    (mm), grown chain by chain: each chain's widths are evaluated once."""
+    (mm), grown chain by chain: each chain's widths are evaluated once, at the least lead it runs
+    at (``leads``, rad per chain; none: the strip's own)."""
 
-    def __init__(self, request: PathRequest, chains: Sequence[FloatArray]):
+    def __init__(self, request: PathRequest, chains: Sequence[FloatArray], leads: Sequence[float] | None = None):
         self.request, self.area, self.half_mm = request, Polygon(), np.inf
-        self.add(chains)
+        self.add(chains, leads)
 
-    def add(self, chains: Sequence[FloatArray]) -> None:
+    def add(self, chains: Sequence[FloatArray], leads: Sequence[float] | None = None) -> None:
         covers = []
-        for uv in chains:
-            P, Q, d, half = _segments(self.request, uv)
+        for uv, lead in zip(chains, leads if leads is not None else [0.0] * len(chains)):
+            P, Q, d, half = _segments(self.request, uv, lead)
             good = half[np.isfinite(half) & (half > 0)]
             if good.size:
                 self.half_mm = min(self.half_mm, float(good.min()))
@@ -131,13 +133,16 @@ def rest_patches(request: PathRequest, chains: Sequence[FloatArray]) -> shapely.
     return _Covered(request, chains).rest()
 
 
-def finish_rest(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan) -> list[tuple]:
-    """The rest passes as ``(uv, cells)`` chains of CC points, after ``chains`` (the planned ones):
-    resampled, smoothed and led like the contour passes (:func:`.pass_points.pass_cc_points`)."""
-    return [(uv, np.full((len(uv), 2), -1, dtype=np.int64)) for uv in rest_passes(request, chains, plan)]
+def finish_rest(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan,
+                leads: Sequence[float] | None = None) -> list[tuple]:
+    """The rest passes as ``(uv, cells)`` chains of CC points, after ``chains`` (the planned ones,
+    each at the least lead ``leads`` gives it, rad): resampled, smoothed and led like the
+    contour passes (:func:`.pass_points.pass_cc_points`)."""
+    return [(uv, np.full((len(uv), 2), -1, dtype=np.int64)) for uv in rest_passes(request, chains, plan, leads)]
 
 
-def rest_passes(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan) -> list[FloatArray]:
+def rest_passes(request: PathRequest, chains: Sequence[FloatArray], plan: BoundaryPlan,
+                leads: Sequence[float] | None = None) -> list[FloatArray]:
     """Contour-parallel passes (their CC points, :func:`.pass_points.pass_cc_points`) inside
     every rest patch (module docstring), kept to the pattern's zone: nearer a hole the contour
     passes feed along it, and a rest pass there could turn its footprint into the hole. The rings
@@ -146,7 +151,7 @@ def rest_passes(request: PathRequest, chains: Sequence[FloatArray], plan: Bounda
     finish is counted from their CC points as the tool will run them: smoothed, a ring's tight
     ends come in (by 0.3 mm at a tongue 1 mm wide), and a ball end left 1.25 h beyond one."""
     scale = uv_per_mm(request)
-    covered = _Covered(request, chains)
+    covered = _Covered(request, chains, leads)
     half = (covered.half_mm if np.isfinite(covered.half_mm) else 0.0) * scale  # the planned chains' narrowest
     smooth = 0.05 * scale
     out: list[FloatArray] = []
