@@ -150,6 +150,25 @@ def test_trimmed_region_with_islands_passes_its_verdict(surface, region, cutter,
     assert report["verdict"]["status"] == "pass", report["verdict"]["reasons"]
 
 
+#: Cells run at h = 0.05 mm too: the flat end on the saddle, where the footprint round an island
+#: changes most along the loop (the passes round a hole lean further there, see
+#: ``csfc_paths.hole_rings``). Before they did, these two left 3.9 h and 2.9 h beside the islands
+#: and finished 3 and 10 island samples.
+FINE = [("saddle", "two-sharp", "flat", "harmonic", "csfc"), ("saddle", "one-round", "flat", "iso-parametric", "zigzag")]
+
+
+@pytest.mark.parametrize("surface, region, cutter, grid, strategy", FINE, ids=["-".join(c) for c in FINE])
+def test_a_fine_tolerance_round_islands_on_the_saddle_passes_its_verdict(surface, region, cutter, grid, strategy):
+    report = verified(job_text(surface, region, cutter, grid, strategy, scallop=0.05))
+    v = report["verification"]
+    assert v["scallop_tolerance_mm"] == 0.05
+    assert v["holes"]["machined_samples"] == 0, v["holes"]
+    assert v["judged"]["uncut_samples"] == 0, v["judged"]
+    assert v["judged"]["max_scallop_mm"] <= 1.1 * 0.05, v["judged"]
+    assert report["verdict"]["status"] == "pass", report["verdict"]["reasons"]
+    assert report["path"]["contour_lead_deg"] > report["orientation"]["lead_deg"]["mean"]  # the passes round the islands lean further
+
+
 def test_the_slice_covers_every_surface_region_cutter_and_strategy():
     cells = _slice()
     for surface in SURFACES:

@@ -552,7 +552,7 @@ def finish_boundaries(request: PathRequest, chains: Sequence[tuple], plan: Bound
     region's :func:`boundary_plan` (None: nothing to do). Returns the new pairs, the least
     lead (rad; 0: the strip's own) each runs at (:attr:`BoundaryPlan.min_lead`), and ``info``
     entries (``contour_passes``, ``cc_points_moved``, ``chain_splits``, ``footprint_reach_mm``,
-    ``contour_length_mm``, ``contour_min_lead_deg``). A rectangle without holes is returned unchanged.
+    ``contour_length_mm``, ``contour_lead_deg``: the largest lead a pass asks for, 0 if none). A rectangle without holes is returned unchanged.
     """
     if plan is None:
         return list(chains), [0.0] * len(chains), {}
@@ -579,6 +579,6 @@ def finish_boundaries(request: PathRequest, chains: Sequence[tuple], plan: Bound
         "footprint_reach_mm": plan.reach_mm,
         "cc_points_moved": moved,
         "chain_splits": splits,
-        "contour_min_lead_deg": sorted({round(float(np.degrees(x)), 3) for x in pass_leads if x > 0}),
+        "contour_lead_deg": float(np.degrees(max(pass_leads, default=0.0))),
     }
     return out, leads, info
