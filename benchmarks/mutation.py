@@ -51,8 +51,8 @@ STRIP_TESTS = ["tests/test_strip_flat.py", "tests/test_strip_ball_bull.py"]
 BULL_BRUTE_FORCE = [f"tests/test_strip_numeric.py::test_widths_match_brute_force_in_3d[bull-{case}]"
                     for case in ("5-0-plane-0.1", "10-15-concave-0.1", "3--20-convex-0.1", "20-30-convex-0.3")]
 VERIFY_TESTS = ["tests/test_verify_nbuffer.py", "tests/test_verify_plugin.py", "tests/test_verify_solid.py"]
-POST_TESTS = ["tests/test_post_linuxcnc.py", "tests/test_post_regressions.py", "tests/test_post_formats.py",
-              "tests/test_program_blocks.py"]
+POST_TESTS = ["tests/test_post_common.py", "tests/test_post_linuxcnc.py", "tests/test_post_regressions.py",
+              "tests/test_post_formats.py", "tests/test_program_blocks.py"]
 
 #: Module -> the tests that check it (the module itself is added, for its doctests).
 MODULES: dict[str, list[str]] = {
