@@ -154,10 +154,25 @@ def test_trimmed_region_with_islands_passes_its_verdict(surface, region, cutter,
 #: changes most along the loop (the passes round a hole lean further there, see
 #: ``csfc_paths.hole_rings``). Before they did, these two left 3.9 h and 2.9 h beside the islands
 #: and finished 3 and 10 island samples.
-FINE = [("saddle", "two-sharp", "flat", "harmonic", "csfc"), ("saddle", "one-round", "flat", "iso-parametric", "zigzag")]
+FINE = [("saddle", "two-sharp", "flat", "harmonic", "csfc"), ("saddle", "one-round", "flat", "iso-parametric", "zigzag"),
+        ("saddle", "one-round", "flat", "iso-parametric", "iso-scallop")]
+#: Fine-tolerance cells measured to fail (``benchmarks/coverage.py --matrix --scallop 0.05``), strict.
+FINE_FAILING = {
+    ("saddle", "one-round", "flat", "iso-parametric", "iso-scallop"): (
+        "1.29 h at one spot 3.4 mm inside the outer loop, on the inside of a track's 50-degree turn into a link: "
+        "the turn about the contact point swings the trailing disc outwards, and the link's own strip "
+        "(2.7 mm wide that way, against 4.3 mm along the track) does not reach the crescent within h"
+    ),
+}
 
 
-@pytest.mark.parametrize("surface, region, cutter, grid, strategy", FINE, ids=["-".join(c) for c in FINE])
+def _fine_params():
+    for cell in FINE:
+        marks = [pytest.mark.xfail(strict=True, reason=FINE_FAILING[cell])] if cell in FINE_FAILING else []
+        yield pytest.param(*cell, marks=marks, id="-".join(cell))
+
+
+@pytest.mark.parametrize("surface, region, cutter, grid, strategy", list(_fine_params()))
 def test_a_fine_tolerance_round_islands_on_the_saddle_passes_its_verdict(surface, region, cutter, grid, strategy):
     report = verified(job_text(surface, region, cutter, grid, strategy, scallop=0.05))
     v = report["verification"]
