@@ -292,3 +292,6 @@ def test_passes_round_a_hole_on_the_saddle_lean_just_far_enough_to_stop_swinging
     assert less < own or hole_rings.sideways_swing(saddle, P, side, trail) > bp.HOLE_CLEARANCE_MM
     own_half = 0.5 * strip.pass_width_uv(mid[:, 0], mid[:, 1], tang[:, 0], tang[:, 1])
     assert np.all(lp.half <= own_half + 1e-12) and np.any(lp.half < own_half - 1e-3)
+    # A job that fixes its lead keeps it round the hole too.
+    fixed = ScallopStrip(saddle, FlatCutter(Cutter("flat", R)), 0.05, lead_deg=8.0, fixed_lead=True)
+    assert bp._sample_loop(island, _plate(saddle, [island.tolist()], fixed), hole=True).lead == 0.0

@@ -52,11 +52,11 @@ def ring_lead(request: PathRequest, P: FloatArray, mid: FloatArray, tang: FloatA
     steps, ``normal`` their (u, v) normals into the region. The lead is the smallest for which
     the first pass's sideways swing (:func:`sideways_swing`) stays within
     :data:`HOLE_CLEARANCE_MM` on every edge; if none up to :data:`RING_LEAD_MAX_DEG` does, the one
-    that swings least.
+    that swings least. A job whose lead is fixed (``[orientation] fixed_lead``) keeps it.
     """
     side, trail, sense = hole_side(request, P, mid, tang, normal)
     swing = sideways_swing(request.surface, P, side, trail)
-    if swing <= HOLE_CLEARANCE_MM:
+    if swing <= HOLE_CLEARANCE_MM or getattr(request.strip, "fixed_lead", False):  # a fixed lead is the job's to keep
         return 0.0, side, trail, sense
     best = (swing, 0.0, side, trail, sense)
     d = request.surface.derivatives(mid[:, 0], mid[:, 1], order=1)
