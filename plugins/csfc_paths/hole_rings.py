@@ -7,9 +7,10 @@ what it finishes stops :data:`HOLE_CLEARANCE_MM` short of the hole
 
 That offset changes along the loop wherever the surface bends differently along and across the
 feed: a flat end at a small lead lays its disc over the surface's bend along the feed, and its
-footprint trails the contact point by up to a tool radius where the loop runs along the
+footprint trails the contact point by up to the tool's diameter where the loop runs along the
 concave direction, and hardly at all along the convex one (on the saddle of the tests at
-h = 0.05 mm, from 1.3 to 2.4 mm off a round island, trailing up to 5.5 mm). A pass that follows such an offset does not
+h = 0.05 mm: from 1.3 to 2.4 mm off a round island, trailing up to 5.5 mm with r = 3 mm).
+A pass that follows such an offset does not
 feed along the loop: it crosses it at the slope ``d offset / ds`` of its offset, and its
 footprint, posed for a feed along the loop, swings sideways by about its trail times that
 slope. The passes round a hole therefore lean the tool further where that swing would eat more
