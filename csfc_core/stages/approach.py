@@ -102,7 +102,7 @@ def add_approaches(
             continue
         tips[k - 1, :2] = points[0, :2]  # the rapid goes above the approach's start
         rows.append((k, points))
-    fields = {name: getattr(path, name) for name in ("uv", "points", "normals", "feed", "cells", "lead_rad", "tilt_rad", "min_lead_rad")}
+    fields = {name: getattr(path, name) for name in ("points", *Toolpath.ROWS) if name not in ("tips", "axes", "kinds")}
     out = {name: (None if v is None else v.copy()) for name, v in fields.items()}
     out.update(tips=tips, axes=path.axes.copy(), kinds=kinds.copy())
     for k, points in reversed(rows):  # insert from the end: earlier indices stay valid

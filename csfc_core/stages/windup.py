@@ -73,8 +73,7 @@ def cut_for_unwinding(path: Toolpath, cuts: list[int], rapid_z: float, lift: flo
     it), from where the cut goes on: no stretch of the cut is left out."""
     if not cuts:
         return path
-    fields = {name: getattr(path, name) for name in ("uv", "points", "normals", "feed", "tips", "axes", "kinds",
-                                                    "lead_rad", "tilt_rad", "cells", "min_lead_rad")}
+    fields = {name: getattr(path, name) for name in ("points", *Toolpath.ROWS)}
     out = {name: (None if v is None else v.copy()) for name, v in fields.items()}
     for k in sorted(cuts, reverse=True):  # from the end: earlier indices stay valid
         off = path.tips[k] + lift * path.axes[k]
