@@ -82,7 +82,7 @@ class FakeStrip:
     def pass_width_uv(self, u, v, du, dv, min_lead=0.0):
         return self.width_uv(u, v, du, dv)
 
-    def edge_offset(self, u, v, feed, side, edge_kappa, clearance, min_lead=0.0):
+    def edge_offset(self, u, v, feed, side, edge_kappa, clearance, min_lead=0.0, coarse=False):
         """A ball end's disc of half the strip width: beside the CC point, whatever the edge's bend."""
         half = 0.5 * self._width(np.asarray(u, float), np.asarray(v, float))
         return half + clearance, np.zeros_like(half)

@@ -150,30 +150,19 @@ def test_trimmed_region_with_islands_passes_its_verdict(surface, region, cutter,
     assert report["verdict"]["status"] == "pass", report["verdict"]["reasons"]
 
 
-#: Cells run at h = 0.05 mm too: the flat end on the saddle, where the footprint round an island
+#: Cells run at h = 0.05 mm too. The flat end on the saddle, where the footprint round an island
 #: changes most along the loop (the passes round a hole lean further there, see
-#: ``csfc_paths.hole_rings``). Before they did, these two left 3.9 h and 2.9 h beside the islands
-#: and finished 3 and 10 island samples.
+#: ``csfc_paths.hole_rings``): before they did, the first two left 3.9 h and 2.9 h beside the
+#: islands and finished 3 and 10 island samples. The third left 1.29 h, and the zigzag on the
+#: cylinder 1.44 h, on the inside of a track's turn, where the trailing footprint swings away and
+#: the rest passes counted the strips as finished up to the vertex (``csfc_paths.strip_cover``).
 FINE = [("saddle", "two-sharp", "flat", "harmonic", "csfc"), ("saddle", "one-round", "flat", "iso-parametric", "zigzag"),
-        ("saddle", "one-round", "flat", "iso-parametric", "iso-scallop")]
-#: Fine-tolerance cells measured to fail (``benchmarks/coverage.py --matrix --scallop 0.05``), strict.
-FINE_FAILING = {
-    ("saddle", "one-round", "flat", "iso-parametric", "iso-scallop"): (
-        "1.29 h at one spot 3.4 mm inside the outer loop, on the inside of a track's 50-degree turn into a link: "
-        "the turn about the contact point swings the trailing disc outwards, and the link's own strip "
-        "(2.7 mm wide that way, against 4.3 mm along the track) does not reach the crescent within h"
-    ),
-}
+        ("saddle", "one-round", "flat", "iso-parametric", "iso-scallop"),
+        ("cylinder", "two-sharp", "flat", "iso-parametric", "zigzag")]
 
 
-def _fine_params():
-    for cell in FINE:
-        marks = [pytest.mark.xfail(strict=True, reason=FINE_FAILING[cell])] if cell in FINE_FAILING else []
-        yield pytest.param(*cell, marks=marks, id="-".join(cell))
-
-
-@pytest.mark.parametrize("surface, region, cutter, grid, strategy", list(_fine_params()))
-def test_a_fine_tolerance_round_islands_on_the_saddle_passes_its_verdict(surface, region, cutter, grid, strategy):
+@pytest.mark.parametrize("surface, region, cutter, grid, strategy", FINE, ids=["-".join(c) for c in FINE])
+def test_a_fine_tolerance_cell_passes_its_verdict(surface, region, cutter, grid, strategy):
     report = verified(job_text(surface, region, cutter, grid, strategy, scallop=0.05))
     v = report["verification"]
     assert v["scallop_tolerance_mm"] == 0.05

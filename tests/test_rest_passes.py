@@ -14,7 +14,8 @@ from csfc_core.contracts.interfaces import PathRequest
 from csfc_core.contracts.model import Grid
 from csfc_core.contracts.region import Region
 from csfc_paths.boundary_passes import boundary_plan
-from csfc_paths.rest_passes import rest_passes, rest_patches, strip_cover
+from csfc_paths.rest_passes import rest_passes, rest_patches
+from csfc_paths.strip_cover import strip_cover
 
 W = 6.0
 

@@ -168,9 +168,10 @@ class StripModel(Protocol):
         """``(..., directions, 3)`` tangent offsets from the CC point whose convex polygon holds a pass's footprint for ``feed``."""
 
     def edge_offset(self, u: Any, v: Any, feed: Any, side: Any, edge_kappa: Any, clearance: float,
-                    min_lead: float = 0.0) -> tuple[FloatArray, FloatArray]:
+                    min_lead: float = 0.0, coarse: bool = False) -> tuple[FloatArray, FloatArray]:
         """How far from a boundary edge on ``side`` (+1 left) a pass fed along ``feed`` runs so that its footprint stops
-        ``clearance`` short of it, and that footprint's trail; the tool leaning at least ``min_lead`` (rad)."""
+        ``clearance`` short of it, and that footprint's trail; the tool leaning at least ``min_lead`` (rad);
+        ``coarse``: a faster lower bound (how far a pass finishes, not where it may run)."""
 
     def best_direction(self, u: Any, v: Any, samples: int = 72) -> tuple[FloatArray, FloatArray]:
         """Unit feed giving the widest strip, and that width ``w_max``."""

@@ -222,7 +222,7 @@ def footprint_outline(
 
 def edge_offset(
     ring: float, corner: float, lead: ArrayLike, tilt: ArrayLike, bend: tuple[ArrayLike, ArrayLike, ArrayLike],
-    scallop: float, edge_kappa: ArrayLike, clearance: float, side: ArrayLike,
+    scallop: float, edge_kappa: ArrayLike, clearance: float, side: ArrayLike, coarse: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
     """How far from a boundary edge a pass along it runs so that what it finishes stops
     ``clearance`` short of the edge, and how far behind its contact point it cuts nearest.
@@ -239,6 +239,14 @@ def edge_offset(
     On a straight edge that is ``o - y``: the offset is the footprint's widest point plus the
     clearance. Round a convex island a footprint that trails the contact point (a flat end at
     a small lead) swings wide of it and must run nearer; inside a concave loop, further off.
+    Turned with the pass, a trailing point also lies over another part of the surface when it
+    comes abreast of the contact point than on a straight pass (:func:`_swept_surface`), so
+    round a curved edge the footprint is taken as the turned pose sees the surface.
+
+    The tool is sampled finely, since the offset must not fall short of the footprint (the pass
+    would then reach into the edge's clearance); ``coarse`` samples it as the reach does, about
+    four times faster, for a lower bound of how far a pass finishes (the sampling misses the
+    footprint's extreme points, within about 0.05 mm).
 
     Returns ``(offset, trail)`` (mm): the offset, and how far behind the CC point the
     footprint's widest point towards the boundary is (its trail, which a pass must carry past a
@@ -257,11 +265,12 @@ def edge_offset(
         *(np.asarray(a, float) for a in (lead, tilt, *bend, edge_kappa, side)))
     shape = lead.shape
     args = [a.ravel() for a in (lead, tilt, kff, kfl, kll, edge_kappa, side)]
-    radial, height = _tool_points(ring, corner, _EDGE_RADIAL)
+    radial, height = _tool_points(ring, corner, _RADIAL if coarse else _EDGE_RADIAL)
+    phi = _PHI if coarse else _EDGE_PHI
     offset, trail = np.empty(lead.size), np.empty(lead.size)
     for s in range(0, lead.size, _EDGE_CHUNK):
         chunk = [a[s : s + _EDGE_CHUNK] for a in args]
-        offset[s : s + _EDGE_CHUNK], trail[s : s + _EDGE_CHUNK] = _edge_chunk(ring, corner, radial, height, *chunk, scallop, clearance)
+        offset[s : s + _EDGE_CHUNK], trail[s : s + _EDGE_CHUNK] = _edge_chunk(ring, corner, radial, height, phi, *chunk, scallop, clearance)
     return offset.reshape(shape), trail.reshape(shape)
 
 
@@ -275,8 +284,8 @@ _EDGE_PHI = np.radians(np.arange(0.0, 360.0, 1.5))
 _EDGE_CHUNK = 16
 
 
-def _edge_chunk(ring, corner, radial, height, lead, tilt, kff, kfl, kll, kappa, side, h, clearance):
-    x, y, z = (p.reshape(len(lead), -1) for p in _posed_points(ring, corner, radial, height, lead, tilt, _EDGE_PHI))
+def _edge_chunk(ring, corner, radial, height, phi, lead, tilt, kff, kfl, kll, kappa, side, h, clearance):
+    x, y, z = (p.reshape(len(lead), -1) for p in _posed_points(ring, corner, radial, height, lead, tilt, phi))
     y = y * side[:, None]  # towards the boundary
     kfl = kfl * side  # the surface in the mirrored frame
     surface = 0.5 * (kff[:, None] * x**2 + 2.0 * kfl[:, None] * x * y + kll[:, None] * y**2)
@@ -288,12 +297,55 @@ def _edge_chunk(ring, corner, radial, height, lead, tilt, kff, kfl, kll, kappa, 
     offset = y_max + clearance
     curved = found & (np.abs(kappa) * (ring + corner) > 1e-3)
     if curved.any():
-        # Swept round a centre, the footprint comes nearest it (or, round a concave edge, goes
-        # farthest from it) at its upper envelope: the largest y over each strip of x.
-        xc, env = _upper_envelope(x[curved], np.where(inside[curved], y[curved], -np.inf))
-        offset[curved] = _curved_offset(xc, env, 1.0 / kappa[curved], clearance)
+        c = np.flatnonzero(curved)
+        rho = 1.0 / kappa[c]
+        xs, ys, zs = x[c], y[c], z[c]
+        # Turned, the quadric under a point is the same form at the same distance: no point
+        # higher above the tangent plane than h plus the largest principal curvature's rise can
+        # come within h (most of a tilted tool), so only the others are turned.
+        k1 = 0.5 * np.abs(kff[c] + kll[c]) + np.hypot(0.5 * (kff[c] - kll[c]), kfl[c])
+        rows, cols = np.nonzero(zs - 0.5 * k1[:, None] * (xs**2 + ys**2) <= h)
+        for _ in range(_SWEEP_ROUNDS):
+            # Swept round a centre, the footprint comes nearest it (or, round a concave edge, goes
+            # farthest from it) at its upper envelope: the largest y over each strip of x; each
+            # point as the turned pose sees the surface under it, the pass's centre at the last
+            # round's offset (the sweep moves only slightly as the offset changes).
+            centre = (rho + offset[c])[rows]
+            lifted = _swept_surface(xs[rows, cols], ys[rows, cols], centre, kff[c][rows], kfl[c][rows], kll[c][rows])
+            near = np.zeros(xs.shape, bool)
+            near[rows, cols] = zs[rows, cols] - lifted <= h
+            xc, env = _upper_envelope(xs, np.where(near, ys, -np.inf))
+            offset[c] = _curved_offset(xc, env, rho, clearance)
     trail = np.maximum(-x_at, 0.0)
-    return np.where(found, offset, np.nan), np.where(found, trail, np.nan)
+    return np.where(np.isfinite(offset) & found, offset, np.nan), np.where(found, trail, np.nan)
+
+
+#: Rounds of :func:`edge_offset`'s offset round a curved edge, each with the sweep's centre where
+#: the last one put the pass (the first at the straight edge's offset).
+_SWEEP_ROUNDS = 2
+
+
+def _swept_surface(x: FloatArray, y: FloatArray, centre: FloatArray, kff: FloatArray, kfl: FloatArray,
+                   kll: FloatArray) -> FloatArray:
+    """The surface's height under the tool points ``(x, y)`` (pass frame: feed +x, towards the
+    edge +y) at the moment they pass abreast of the contact point, the pass turning round a centre
+    ``centre`` away on +y (negative: on -y); the surface ``(kff, kfl, kll)`` of each point's pose
+    (all arrays of one shape).
+
+    A pass that turns within the surface turns the tool with it: a point ``x`` behind the
+    contact point comes abreast of it once the pass has turned by ``theta`` with
+    ``tan theta = -x / (centre - y)``, and then lies ``R(theta) (x, y)`` from the contact point
+    of that moment, on whose quadric its height is measured. Fed along a cylinder's axis, the
+    surface across the feed rises by ``y^2 / (2 R)``; turned by a few degrees, less of that rise
+    lies under the point, and a flat end's trailing edge, within h of the surface on a straight
+    pass, is not on a bent one.
+    """
+    # cos theta = |centre - y| / D, sin theta = -x sign(centre - y) / D, D = hypot(x, centre - y).
+    gap = centre - y
+    sign_over_d = np.where(gap >= 0.0, 1.0, -1.0) / np.maximum(np.hypot(x, gap), 1e-12)
+    xr = x * centre * sign_over_d
+    yr = (y * gap - x * x) * sign_over_d
+    return 0.5 * (kff * xr**2 + 2.0 * kfl * xr * yr + kll * yr**2)
 
 
 #: Width (mm) of the strips of x over which :func:`_upper_envelope` takes the largest y.

@@ -465,14 +465,15 @@ class ScallopStrip:
         return left, right
 
     def edge_offset(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike, side: ArrayLike, edge_kappa: ArrayLike,
-                    clearance: float, min_lead: float = 0.0) -> tuple[FloatArray, FloatArray]:
+                    clearance: float, min_lead: float = 0.0, coarse: bool = False) -> tuple[FloatArray, FloatArray]:
         """How far from a boundary edge (mm) a pass fed along ``feed`` (3-D, with its sense) at
         (u, v) runs so that its footprint stops ``clearance`` short of the edge, the edge on the
         ``side`` (+1: left, ``n x feed``; -1: right) and curving by ``edge_kappa`` (1/mm, > 0 round
         a convex island); and how far behind the CC point its footprint is widest that way
         (:func:`csfc_core.stages.footprint.edge_offset`, posed as :meth:`pose` poses the tool, on
         the surface's own second fundamental form in the pass's frame), the tool leaning at least
-        ``min_lead`` (rad)."""
+        ``min_lead`` (rad); ``coarse``: a lower bound, four times faster (what a pass finishes, not
+        where it may run)."""
         u, v, feed = self._broadcast(u, v, feed)
         self._ensure_lead_field()
         g = self.geometry(u, v)
@@ -485,7 +486,7 @@ class ScallopStrip:
         cutter = self.cutter.cutter
         corner = float(cutter.corner_radius)
         return edge_offset(float(cutter.radius) - corner, corner, lead, self.tilt_rad, (kff, kfl, kll), self.scallop,
-                           edge_kappa, clearance, side)
+                           edge_kappa, clearance, side, coarse)
 
     def footprint_outline(self, u: ArrayLike, v: ArrayLike, feed: ArrayLike, directions: int = 32) -> FloatArray:
         """The footprint of a pass fed along ``feed`` at (u, v): ``(..., directions, 3)``

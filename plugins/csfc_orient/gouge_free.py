@@ -24,7 +24,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from csfc_core.contracts.errors import InputError
 from csfc_core.contracts.geometry import Surface
@@ -33,6 +32,7 @@ from csfc_core.contracts.model import Cutter, MoveKind, Poses, Toolpath
 from csfc_core.contracts.region import Region
 from csfc_core.contracts.schema import BOOLEAN, NUMBER, Option, Schema
 from csfc_core.stages.gouge_probe import POSE_SHARE, GougeProbe
+from csfc_core.stages.spot_turns import PIVOT_TURN_DEG, SpotTurns
 
 FloatArray = NDArray[np.float64]
 
@@ -119,7 +119,7 @@ class Orienter:
         self.surface, self.strip, self.cutter, self.options, self.source = surface, strip, cutter, options, source
         self.retilted = 0
         self.checks_gouges = options.gouge_check
-        self._keep_out = _keep_out_points(surface, region)
+        self._spot_turns = SpotTurns(surface, region, strip)
         self._probe = GougeProbe(surface, cutter.cutter, region) if options.gouge_check else None
 
     def _raw_pose(self, uv: FloatArray, feed: FloatArray, extra_lead: FloatArray | None = None,
@@ -173,39 +173,11 @@ class Orienter:
         return self._probe.depth(tips, axes)
 
     def may_turn_on_the_spot(self, uv: FloatArray, points: FloatArray) -> NDArray[np.bool_]:
-        """True where turning the tool about its contact point cannot finish a keep-out hole.
-
-        A turn on the spot swings the whole footprint round the CC point; the
-        boundary passes that follow a hole run nearer to it than the footprint's
-        reach (:meth:`StripModel.footprint_reach`), feeding along it, and must
-        not turn there. (The pattern itself keeps that far from the holes.)
-        """
-        if self._keep_out is None or len(uv) == 0:
-            return np.ones(len(uv), bool)
-        distance, _ = self._keep_out.query(points)
-        reach = np.asarray(self.strip.footprint_reach(uv[:, 0], uv[:, 1]), float)
-        return ~(distance < KEEP_OUT_FRACTION * np.nan_to_num(reach, nan=np.inf))
-
-
-#: A CC point nearer to a keep-out hole than this fraction of the footprint's reach does not
-#: turn on the spot (the pattern's own points are at the full reach, up to the chord of the offset).
-KEEP_OUT_FRACTION = 0.95
-
-
-def _keep_out_points(surface: Surface, region: Region | None) -> cKDTree | None:
-    """A kd-tree of the keep-out holes' loops, sampled every 0.1 mm or so in space (None: no hole)."""
-    if region is None or not region.keep_out:
-        return None
-    pts = []
-    for loop in region.keep_out:
-        P = np.vstack([loop, loop[:1]])
-        S = surface.point(P[:, 0], P[:, 1])
-        for k in range(len(loop)):
-            n = max(1, int(np.ceil(np.linalg.norm(S[k + 1] - S[k]) / 0.1)))
-            t = np.arange(n)[:, None] / n
-            pts.append(P[k] + t * (P[k + 1] - P[k]))
-    uv = np.vstack(pts)
-    return cKDTree(surface.point(uv[:, 0], uv[:, 1]))
+        """True where turning the tool about its contact point cannot finish a keep-out hole
+        (:meth:`csfc_core.stages.spot_turns.SpotTurns.allowed`: the boundary passes that follow
+        a hole run nearer to it than the footprint's reach, feeding along it, and must not turn
+        there; the pattern itself keeps that far from the holes)."""
+        return self._spot_turns.allowed(uv, points)
 
 
 def orient_path(
@@ -239,8 +211,6 @@ def _planned_lead(orienter: Orienter, path: Toolpath, on: NDArray[np.bool_]) -> 
     return lead if path.min_lead_rad is None else np.fmax(lead, path.min_lead_rad[on])
 
 
-#: A change of feed direction larger than this is a turn of the path, taken on the spot.
-PIVOT_TURN_DEG = 20.0
 #: A segment is split where its halfway pose gouges deeper than this share of the tolerance, the
 #: share a pose may use (:data:`~csfc_core.stages.gouge_probe.POSE_SHARE`): the deepest point
 #: between two poses need not be halfway, nor on a sampled point of the tool (the pocket example:

@@ -8,11 +8,11 @@ so that part of the pattern no longer finishes the cells it bordered: on a
 coarse grid round an island (a spiral whose ring falls inside the island's
 band) patches are left between the band's last pass and the pattern.
 
-This stage looks at the chains as they will be cut: each feed segment
-finishes, at the least, the strip of half its width ``w/2`` either side
-(:meth:`StripModel.pass_width_uv` across that segment's feed, measured on the surface
-by the in-surface normal), and each interior vertex the disc of that radius.
-What of the region (holes and their clearance left out) that union misses,
+This stage looks at the chains as they will be cut: what each finishes at
+the least is its strips (:func:`.strip_cover.strip_cover`: half the strip
+width ``w/2`` either side of every feed segment, narrowed where the tool's
+footprint trails its contact point round bends, before corners and at the
+chain's ends). What of the region (holes and their clearance left out) that union misses,
 less slivers thinner than :data:`SLIVER_SHARE` of the narrowest half strip
 (seams of the model, not material), is the *rest*. Each rest patch gets
 contour-parallel passes inside it: the first ``min(w/2, rho/2)`` in from its
@@ -22,8 +22,6 @@ until the patch is used up; what the rings leave (the corners of a patch: an
 inset's corners are round) is found again, up to :data:`ROUNDS` times. The
 passes are kept to the pattern's zone and led and linked like the contour
 passes.
-The strips count only feed moves, not a tool's footprint ahead of or behind
-its contact point, so the rest is found on the safe side.
 """
 
 from __future__ import annotations
@@ -36,16 +34,11 @@ from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
 from csfc_core.contracts.interfaces import PathRequest
+from csfc_core.stages.spot_turns import SpotTurns
 
-from .boundary_passes import (
-    HOLE_CLEARANCE_MM,
-    BoundaryPlan,
-    _in_surface_normals,
-    _lines,
-    _metric_length,
-    uv_per_mm,
-)
+from .boundary_passes import HOLE_CLEARANCE_MM, BoundaryPlan, _lines, uv_per_mm
 from .pass_points import pass_cc_points
+from .strip_cover import chain_strips, cover
 
 FloatArray = NDArray[np.float64]
 
@@ -55,64 +48,24 @@ FloatArray = NDArray[np.float64]
 #: material left above h, so the share is small: a ball end r = 3 mm at h = 0.2 mm leaves 1.06 h
 #: in the middle of the widest gap dropped at 3 % (0.065 mm), 1.23 h at 10 %, which failed a cell.
 SLIVER_SHARE = 0.03
-#: Directions of the disc drawn at each interior vertex of a chain.
-_DISC = 32
-
-
-def _segments(request: PathRequest, uv: FloatArray, min_lead: float = 0.0) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """The chain's feed segments that move: starts, ends, (u, v) directions and half strip widths
-    (mm), the tool leaning at least ``min_lead`` (rad; a pass round a hole may ask for more)."""
-    uv = np.asarray(uv, float)
-    d = np.diff(uv, axis=0)
-    moving = np.linalg.norm(d, axis=1) > 0
-    P, Q, d = uv[:-1][moving], uv[1:][moving], d[moving]
-    mid = 0.5 * (P + Q)
-    half = 0.5 * np.nan_to_num(np.asarray(request.strip.pass_width_uv(mid[:, 0], mid[:, 1], d[:, 0], d[:, 1], min_lead), float))
-    return P, Q, d, half
-
-
-def strip_cover(request: PathRequest, uv: FloatArray) -> shapely.Geometry:
-    """The (u, v) area a chain of CC points ``uv`` finishes at the least: half its strip width
-    either side of every feed segment, a disc of that radius at every interior vertex."""
-    return _cover(request, *_segments(request, uv))
-
-
-def _cover(request: PathRequest, P: FloatArray, Q: FloatArray, d: FloatArray, half: FloatArray) -> shapely.Geometry:
-    """:func:`strip_cover` of a chain's :func:`_segments`."""
-    if not len(P):
-        return Polygon()
-    normal = _in_surface_normals(request.surface, 0.5 * (P + Q), d) * half[:, None]
-    quads = shapely.polygons(np.stack([P - normal, Q - normal, Q + normal, P + normal], axis=1))
-    pieces = [quads]
-    if len(P) > 1:
-        # Interior vertices: a disc of the smaller half width of the two segments that meet there.
-        V = Q[:-1]
-        radius = np.minimum(half[:-1], half[1:])
-        along = d[:-1] / _metric_length(request.surface, V, d[:-1, None, :])[:, 0, None]
-        across = normal[:-1] / np.where(half[:-1] > 0, half[:-1], 1.0)[:, None]
-        theta = 2.0 * np.pi * np.arange(_DISC) / _DISC
-        ring = (np.cos(theta)[None, :, None] * along[:, None, :] + np.sin(theta)[None, :, None] * across[:, None, :])
-        pieces.append(shapely.polygons(V[:, None, :] + radius[:, None, None] * ring))
-    return shapely.union_all(np.concatenate(pieces))
-
-
 class _Covered:
-    """What the chains so far finish (:func:`strip_cover`'s union) and their narrowest half strip
+    """What the chains so far finish (:func:`.strip_cover.strip_cover`'s union) and their narrowest half strip
     (mm), grown chain by chain: each chain's widths are evaluated once, at the least lead it runs
     at (``leads``, rad per chain; none: the strip's own)."""
 
     def __init__(self, request: PathRequest, chains: Sequence[FloatArray], leads: Sequence[float] | None = None):
         self.request, self.area, self.half_mm = request, Polygon(), np.inf
+        self.turns = SpotTurns(request.surface, request.region, request.strip)
         self.add(chains, leads)
 
     def add(self, chains: Sequence[FloatArray], leads: Sequence[float] | None = None) -> None:
         covers = []
         for uv, lead in zip(chains, leads if leads is not None else [0.0] * len(chains)):
-            P, Q, d, half = _segments(self.request, uv, lead)
-            good = half[np.isfinite(half) & (half > 0)]
+            strips = chain_strips(self.request, uv, lead)
+            good = strips.half[np.isfinite(strips.half) & (strips.half > 0)]
             if good.size:
                 self.half_mm = min(self.half_mm, float(good.min()))
-            covers.append(_cover(self.request, P, Q, d, half))
+            covers.append(cover(self.request, strips, self.turns))
         self.area = shapely.union_all([self.area, *covers])
 
     def rest(self) -> shapely.Geometry:
