@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+import shapely.affinity
 from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
@@ -36,6 +37,7 @@ from csfc_core.contracts.interfaces import PathRequest
 from csfc_core.stages.spot_turns import PIVOT_TURN_DEG, SpotTurns
 
 from .boundary_passes import _in_surface_normals, _metric_length
+from .densify import densify_uv
 from .pass_points import CORNER_DEG
 
 FloatArray = NDArray[np.float64]
@@ -187,12 +189,14 @@ def cover(request: PathRequest, c: ChainStrips, turns: SpotTurns | None = None) 
     on_spot = np.zeros(len(rows), bool)
     on_spot[: len(jogs)] = (np.abs(c.turn[jogs]) > np.radians(PIVOT_TURN_DEG)) & turns.allowed(c.Q[jogs]) & turns.allowed(c.P[jogs])
     trail = _trails(request, c, rows, sides)
+    other = _trails(request, c, jogs, -np.sign(c.turn[jogs]))  # each jog's outside, for the footprint's front
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(surface.point(*np.vstack([c.P[:1], c.Q]).T), axis=0), axis=1))])
     for i, (row, side, t) in enumerate(zip(rows, sides, trail)):
         if i >= len(jogs):
             cut, back = _end_taper(c, int(row), side, t, across, along)
         else:
-            cut, back = _jog_gap(c, int(row), side, t, across, along, bool(on_spot[i]))
+            cut, back = _jog_gap(c, int(row), side, (t, float(other[i])), across, along, bool(on_spot[i]),
+                                 _blend_start(request, c, int(row)))
         if cut is None:
             continue
         # The segments that end within `back` mm of the vertex count what they do not finish.
@@ -221,6 +225,24 @@ def _trails(request: PathRequest, c: ChainStrips, rows: NDArray[np.intp], sides:
     return np.nan_to_num(np.asarray(trail, float))
 
 
+def _turn_about(Q: FloatArray, e1: FloatArray, e2: FloatArray, phi: float) -> list[float]:
+    """The affine map (shapely's ``[a, b, d, e, xoff, yoff]``) of a turn by ``phi`` about ``Q`` in
+    the basis ``(e1, e2)`` of (u, v) steps (the tangent plane's frame mapped to (u, v))."""
+    B = np.column_stack([e1, e2])
+    R = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+    M = B @ R @ np.linalg.inv(B)
+    off = Q - M @ Q
+    return [M[0, 0], M[0, 1], M[1, 0], M[1, 1], off[0], off[1]]
+
+
+def _blend_start(request: PathRequest, c: ChainStrips, row: int) -> FloatArray:
+    """Where the tool starts to turn into the vertex ``Q[row]`` when it turns while feeding: the
+    last point before it of segment ``row`` densified as the path will be (the orientation may
+    insert more, which only shortens the turn)."""
+    dense, _ = densify_uv(request.surface, np.vstack([c.P[row], c.Q[row]]), request.chord_tolerance)
+    return dense[-2]
+
+
 def _end_taper(c: ChainStrips, row: int, side: float, t: float, across: FloatArray,
                along: FloatArray) -> tuple[Polygon | None, float]:
     """At the chain's end ``Q[row]``, on the ``side``: what its strip counts and does not finish,
@@ -234,8 +256,8 @@ def _end_taper(c: ChainStrips, row: int, side: float, t: float, across: FloatArr
     return Polygon([Q, Q + wide * n, Q - t * a + wide * n, Q - t * a + y * n]), t
 
 
-def _jog_gap(c: ChainStrips, row: int, side: float, t: float, across: FloatArray, along: FloatArray,
-             on_spot: bool) -> tuple[shapely.Geometry | None, float]:
+def _jog_gap(c: ChainStrips, row: int, side: float, trails: tuple[float, float], across: FloatArray,
+             along: FloatArray, on_spot: bool, blend_start: FloatArray) -> tuple[shapely.Geometry | None, float]:
     """On the inside (``side``) of the vertex ``Q[row]`` where segment ``row`` turns into
     ``row + 1``: what the two strips count and the tool does not finish; and how far back (mm)
     it reaches.
@@ -244,21 +266,26 @@ def _jog_gap(c: ChainStrips, row: int, side: float, t: float, across: FloatArray
     ``t`` behind the contact point, runs along the incoming edge until the tool starts to turn,
     ``W0``, and ends the turn on the outgoing edge a trail behind the vertex, ``W1``
     (:mod:`csfc_core.stages.spot_turns`: ``on_spot``, the tool turns about the vertex once it has
-    arrived; else while feeding along the incoming segment, from its start). In between the
-    widest point swings away from the inside, and the triangle ``W0 X W1`` is not finished
-    (the safe side: the footprint's front sweeps some of it), except, for a turn on the spot,
-    the fan that the segment from the contact point to the widest point sweeps about the vertex
-    (the footprint holds that segment: it is convex).
+    arrived; else while feeding from ``blend_start``, the last point before the vertex once the
+    chain is densified to the chord tolerance, since each CC point carries the feed to the next
+    one). In between the
+    widest point swings away from the inside, and the triangle ``W0 X W1`` is not finished,
+    except what the footprint holds where the turn starts (it is convex: the triangle between the
+    contact point and its widest points either side, ``trails`` behind it on the inside and the
+    outside) and, for a turn on the spot, what that triangle sweeps as it turns about the vertex.
+    What the rest of the footprint sweeps is not counted (the safe side).
     """
+    t, t_out = trails  # the footprint's trail on the inside of the turn and on its outside
     y1 = c.left[row] if side > 0 else c.right[row]
     y2 = c.left[row + 1] if side > 0 else c.right[row + 1]
+    y_out = c.right[row] if side > 0 else c.left[row]
     if t <= 0.0 or y1 <= 0.0 or y2 <= 0.0:
         return None, 0.0
     Q = c.Q[row]
     d1, n1 = along[row], side * across[row]
     d2, n2 = along[row + 1], side * across[row + 1]
-    start = Q if on_spot else c.P[row]
-    back = t + (0.0 if on_spot else float(np.linalg.norm(Q - c.P[row]) / max(np.linalg.norm(d1), 1e-300)))
+    start = Q if on_spot else blend_start
+    back = t + float(np.linalg.norm(Q - start) / max(np.linalg.norm(d1), 1e-300))
     W0 = start - t * d1 + y1 * n1
     W1 = Q - t * d2 + y2 * n2
     # X: the incoming edge Q + y1 n1 + a d1 meets the outgoing edge Q + y2 n2 + b d2.
@@ -272,6 +299,10 @@ def _jog_gap(c: ChainStrips, row: int, side: float, t: float, across: FloatArray
     gap = Polygon([W0, X, W1])
     if not gap.is_valid or gap.area <= 0:
         return None, back
+    # The footprint where the turn starts holds the triangle between the contact point and its
+    # widest points either side (it is convex).
+    front = Polygon([start, W0, start - t_out * d1 - y_out * n1])
+    gap = shapely.difference(gap, front)
     if on_spot:
         # The fan of W0 turned about Q into W1, by the vertex's turn.
         phi = np.linspace(0.0, c.turn[row], max(2, int(np.ceil(abs(c.turn[row]) / (2.0 * np.pi / _DISC)))) + 1)
@@ -279,7 +310,9 @@ def _jog_gap(c: ChainStrips, row: int, side: float, t: float, across: FloatArray
         a0, b0 = np.linalg.solve(np.column_stack([e1, e2]), W0 - Q)
         arc = Q + (a0 * np.cos(phi) - b0 * np.sin(phi))[:, None] * e1 + (a0 * np.sin(phi) + b0 * np.cos(phi))[:, None] * e2
         fan = shapely.make_valid(Polygon(np.vstack([Q, arc])))
-        gap = shapely.difference(gap, fan)
+        # and the footprint's front turned with it, at the fan's steps
+        turned = [shapely.affinity.affine_transform(front, _turn_about(Q, e1, e2, f)) for f in phi[1:]]
+        gap = shapely.difference(gap, shapely.union_all([fan, *turned]))
     return (gap if not gap.is_empty else None), back
 
 
