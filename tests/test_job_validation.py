@@ -130,7 +130,7 @@ def test_defaults_are_filled_in(write_job):
     job = load_job(write_job(BASE_JOB), default_registry())
     assert job["orientation"]["lead"] == 1.0 and job["orientation"]["tilt"] == 0.0
     assert job["orientation"]["fixed_lead"] is False and job["orientation"]["gouge_check"] is True
-    assert job.gouge_tolerance == pytest.approx(0.005) and job.kinematic_tolerance == pytest.approx(0.1)
+    assert job.gouge_tolerance == pytest.approx(0.005) and job.kinematic_tolerance == pytest.approx(0.025)
     assert job["grid"]["generator"] == "harmonic" and job["path"]["strategy"] == "csfc"
     assert job["post"]["formats"] == ["linuxcnc"]
     assert job.chord_tolerance == pytest.approx(0.005)

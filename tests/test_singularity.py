@@ -38,6 +38,10 @@ radius = 2.0
 
 [tolerance]
 scallop = 0.3
+# The kinematic refinement's points at the scallop tolerance (the default before it became a
+# quarter of it): the swings below are measured over the poses within 3 deg of the vertical, and
+# more of them sample more of the azimuth's natural turn on the track 1 mm from the top.
+kinematic = 0.3
 
 [orientation]
 lead = 0.0

@@ -40,6 +40,11 @@ from csfc_core.contracts.schema import (
 
 #: Largest job file accepted (bytes); a job is a few kB, inline loops included.
 MAX_JOB_BYTES = 8 * 1024 * 1024
+#: The default kinematic tolerance's share of the scallop tolerance. Where joint interpolation
+#: lifts the tool off its straight CL move, the scallop there grows by as much, so the deviation
+#: gets a share of the tolerance, not all of it (the saddle of the coverage tests with a ball
+#: end at h = 0.05 mm: 0.047 mm of deviation took a CL path at 0.92 h to 1.13 h).
+KINEMATIC_SHARE = 0.25
 
 
 def _check_region(table: dict[str, Any]) -> None:
@@ -138,8 +143,9 @@ CORE_SECTIONS: dict[str, Section] = {
                         "kinematic",
                         NUMBER,
                         "Largest deviation of the real tool-tip path from the straight CL segment "
-                        "when the controller interpolates joints (default: the scallop tolerance); towards "
-                        "the surface the gouge tolerance bounds it.",
+                        "when the controller interpolates joints (default: a quarter of the scallop "
+                        "tolerance: away from the surface it adds to the scallop); towards the surface "
+                        "the gouge tolerance bounds it.",
                         unit="mm",
                         gt=0,
                     ),
@@ -427,7 +433,7 @@ class Job:
     @property
     def kinematic_tolerance(self) -> float:
         value = self.sections["tolerance"]["kinematic"]
-        return value if value is not None else self.scallop
+        return value if value is not None else KINEMATIC_SHARE * self.scallop
 
     @property
     def gouge_tolerance(self) -> float:
