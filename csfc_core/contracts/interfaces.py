@@ -171,7 +171,7 @@ class StripModel(Protocol):
                     min_lead: float = 0.0, coarse: bool = False) -> tuple[FloatArray, FloatArray]:
         """How far from a boundary edge on ``side`` (+1 left) a pass fed along ``feed`` runs so that its footprint stops
         ``clearance`` short of it, and that footprint's trail; the tool leaning at least ``min_lead`` (rad);
-        ``coarse``: a faster lower bound (how far a pass finishes, not where it may run)."""
+        ``coarse``: faster, less precise, for comparing offsets sampled alike."""
 
     def best_direction(self, u: Any, v: Any, samples: int = 72) -> tuple[FloatArray, FloatArray]:
         """Unit feed giving the widest strip, and that width ``w_max``."""

@@ -244,9 +244,10 @@ def edge_offset(
     round a curved edge the footprint is taken as the turned pose sees the surface.
 
     The tool is sampled finely, since the offset must not fall short of the footprint (the pass
-    would then reach into the edge's clearance); ``coarse`` samples it as the reach does, about
-    four times faster, for a lower bound of how far a pass finishes (the sampling misses the
-    footprint's extreme points, within about 0.05 mm).
+    would then reach into the edge's clearance: within about 0.03 mm); ``coarse`` samples it as
+    the reach does, about four times faster (within about 0.08 mm, either way), for comparing
+    offsets sampled alike. Where the rounds round a curved edge alternate, ``coarse`` takes the
+    nearer offset, else the farther.
 
     Returns ``(offset, trail)`` (mm): the offset, and how far behind the CC point the
     footprint's widest point towards the boundary is (its trail, which a pass must carry past a
@@ -270,7 +271,7 @@ def edge_offset(
     offset, trail = np.empty(lead.size), np.empty(lead.size)
     for s in range(0, lead.size, _EDGE_CHUNK):
         chunk = [a[s : s + _EDGE_CHUNK] for a in args]
-        offset[s : s + _EDGE_CHUNK], trail[s : s + _EDGE_CHUNK] = _edge_chunk(ring, corner, radial, height, phi, *chunk, scallop, clearance)
+        offset[s : s + _EDGE_CHUNK], trail[s : s + _EDGE_CHUNK] = _edge_chunk(ring, corner, radial, height, phi, *chunk, scallop, clearance, coarse)
     return offset.reshape(shape), trail.reshape(shape)
 
 
@@ -284,7 +285,7 @@ _EDGE_PHI = np.radians(np.arange(0.0, 360.0, 1.5))
 _EDGE_CHUNK = 16
 
 
-def _edge_chunk(ring, corner, radial, height, phi, lead, tilt, kff, kfl, kll, kappa, side, h, clearance):
+def _edge_chunk(ring, corner, radial, height, phi, lead, tilt, kff, kfl, kll, kappa, side, h, clearance, lower=False):
     x, y, z = (p.reshape(len(lead), -1) for p in _posed_points(ring, corner, radial, height, lead, tilt, phi))
     y = y * side[:, None]  # towards the boundary
     kfl = kfl * side  # the surface in the mirrored frame
@@ -305,6 +306,7 @@ def _edge_chunk(ring, corner, radial, height, phi, lead, tilt, kff, kfl, kll, ka
         # come within h (most of a tilted tool), so only the others are turned.
         k1 = 0.5 * np.abs(kff[c] + kll[c]) + np.hypot(0.5 * (kff[c] - kll[c]), kfl[c])
         rows, cols = np.nonzero(zs - 0.5 * k1[:, None] * (xs**2 + ys**2) <= h)
+        rounds = []
         for _ in range(_SWEEP_ROUNDS):
             # Swept round a centre, the footprint comes nearest it (or, round a concave edge, goes
             # farthest from it) at its upper envelope: the largest y over each strip of x; each
@@ -316,13 +318,19 @@ def _edge_chunk(ring, corner, radial, height, phi, lead, tilt, kff, kfl, kll, ka
             near[rows, cols] = zs[rows, cols] - lifted <= h
             xc, env = _upper_envelope(xs, np.where(near, ys, -np.inf))
             offset[c] = _curved_offset(xc, env, rho, clearance)
+            rounds.append(offset[c].copy())
+        # Round a tight loop the rounds can alternate between two offsets: the farther one keeps
+        # the clearance; a lower bound of what the pass finishes takes the nearer.
+        offset[c] = (np.min if lower else np.max)(np.stack(rounds[-2:]), axis=0)
     trail = np.maximum(-x_at, 0.0)
     return np.where(np.isfinite(offset) & found, offset, np.nan), np.where(found, trail, np.nan)
 
 
 #: Rounds of :func:`edge_offset`'s offset round a curved edge, each with the sweep's centre where
-#: the last one put the pass (the first at the straight edge's offset).
-_SWEEP_ROUNDS = 2
+#: the last one put the pass (the first at the straight edge's offset); the last two are compared
+#: (on random poses round radii of 2.5 to 20 mm the even rounds agreed to 1e-4 mm from the second
+#: on, and two rows of 200 alternated by up to 0.06 mm).
+_SWEEP_ROUNDS = 3
 
 
 def _swept_surface(x: FloatArray, y: FloatArray, centre: FloatArray, kff: FloatArray, kfl: FloatArray,

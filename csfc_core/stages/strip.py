@@ -472,8 +472,8 @@ class ScallopStrip:
         a convex island); and how far behind the CC point its footprint is widest that way
         (:func:`csfc_core.stages.footprint.edge_offset`, posed as :meth:`pose` poses the tool, on
         the surface's own second fundamental form in the pass's frame), the tool leaning at least
-        ``min_lead`` (rad); ``coarse``: a lower bound, four times faster (what a pass finishes, not
-        where it may run)."""
+        ``min_lead`` (rad); ``coarse``: four times faster and less precise, for comparing offsets
+        sampled alike (what a pass finishes, not where it may run)."""
         u, v, feed = self._broadcast(u, v, feed)
         self._ensure_lead_field()
         g = self.geometry(u, v)

@@ -105,8 +105,8 @@ def bent_reach(request: PathRequest, uv: FloatArray, half: FloatArray, turn: Flo
     point lies over another part of the surface than on a straight pass (on a cylinder fed
     along its axis, less of the rise across it). That side's reach is the footprint's offset
     from a loop of radius ``1/k - w/2`` inside the bend (:meth:`StripModel.edge_offset` with no
-    clearance, as round an island), where it is less than ``w/2``. The outside of the bend is
-    counted at ``w/2`` (it reaches further: the safe side).
+    clearance, as round an island), less than the straight pass's by what ``w/2`` loses. The
+    outside of the bend is counted at ``w/2`` (it reaches further: the safe side).
 
     On the cylinder of issue 12's tests (radius 40 mm, concave) a flat end r = 3 mm at
     h = 0.05 mm, fed along the axis round a bend of radius 18 mm, finishes 2.50 mm in from the
@@ -142,8 +142,12 @@ def bent_reach(request: PathRequest, uv: FloatArray, half: FloatArray, turn: Flo
         m = k[first | last]
         rho = np.maximum(1.0 / np.abs(kappa[m]) - half[m], 1e-3)  # the loop inside the bend, 1/k - w/2 from its centre
         feed = _feed_3d(surface, mid[m], uv[1:][m] - uv[:-1][m])
-        offset, _ = strip.edge_offset(mid[m, 0], mid[m, 1], feed, np.full(len(m), sense), 1.0 / rho, 0.0, min_lead, coarse=True)
-        loss = half[m] - np.clip(np.nan_to_num(np.asarray(offset, float), nan=0.0), 0.0, half[m])
+        # The loss against a straight pass sampled the same way (the coarse sampling's own error,
+        # up to about 0.08 mm either way, cancels).
+        side = np.full(len(m), sense)
+        bent_offset, _ = strip.edge_offset(mid[m, 0], mid[m, 1], feed, side, 1.0 / rho, 0.0, min_lead, coarse=True)
+        straight, _ = strip.edge_offset(mid[m, 0], mid[m, 1], feed, side, np.zeros(len(m)), 0.0, min_lead, coarse=True)
+        loss = np.clip(np.nan_to_num(np.asarray(straight, float) - np.asarray(bent_offset, float), nan=0.0), 0.0, half[m])
         reach[j][k] = np.clip(half[k] - np.interp(middle[k], middle[m], loss), 0.0, half[k])
     return reach[0], reach[1]
 
