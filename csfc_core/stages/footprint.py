@@ -313,10 +313,13 @@ def _edge_chunk(ring, corner, radial, height, phi, lead, tilt, kff, kfl, kll, ka
             # point as the turned pose sees the surface under it, the pass's centre at the last
             # round's offset (the sweep moves only slightly as the offset changes).
             centre = (rho + offset[c])[rows]
-            lifted = _swept_surface(xs[rows, cols], ys[rows, cols], centre, kff[c][rows], kfl[c][rows], kll[c][rows])
-            near = np.zeros(xs.shape, bool)
-            near[rows, cols] = zs[rows, cols] - lifted <= h
-            xc, env = _upper_envelope(xs, np.where(near, ys, -np.inf))
+            px, py = xs[rows, cols], ys[rows, cols]
+            lifted = _swept_surface(px, py, centre, kff[c][rows], kfl[c][rows], kll[c][rows])
+            near = zs[rows, cols] - lifted <= h
+            # The strips of x span every row's points, so that the envelopes line up.
+            px_all = np.r_[px, xs.min(), xs.max()]
+            xc, env = _upper_envelope(px_all, np.r_[np.where(near, py, -np.inf), -np.inf, -np.inf],
+                                      np.r_[rows, 0, 0], len(c))
             offset[c] = _curved_offset(xc, env, rho, clearance)
             rounds.append(offset[c].copy())
         # Round a tight loop the rounds can alternate between two offsets: the farther one keeps
@@ -360,21 +363,28 @@ def _swept_surface(x: FloatArray, y: FloatArray, centre: FloatArray, kff: FloatA
 _ENVELOPE_BIN = 0.02
 
 
-def _upper_envelope(x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _upper_envelope(x: FloatArray, y: FloatArray, row: NDArray[np.intp] | None = None,
+                    rows: int | None = None) -> tuple[FloatArray, FloatArray]:
     """Per row, the largest ``y`` (NaN: none) in each strip of ``x`` :data:`_ENVELOPE_BIN` wide,
     at the strip's x nearest the contact point (the points' x within the strip's width, 0.02 mm:
-    next to nothing in a distance swept round a centre millimetres away)."""
+    next to nothing in a distance swept round a centre millimetres away). ``x`` and ``y`` are
+    ``(rows, points)``, or flat with each point's ``row`` of ``rows``."""
+    if row is None:
+        rows = len(x)
+        row = np.broadcast_to(np.arange(rows)[:, None], x.shape).ravel()
+        x, y = x.ravel(), y.ravel()
     lo = np.floor(np.min(x) / _ENVELOPE_BIN)
     bins = (np.floor(x / _ENVELOPE_BIN) - lo).astype(np.intp)
     count = int(bins.max()) + 1
-    env = np.full(len(x) * count, -np.inf)
+    env = np.full(rows * count, -np.inf)
     some = np.isfinite(y)
-    key = (np.arange(len(x))[:, None] * count + bins)[some]
+    key = (row * count + bins)[some]
     order = np.argsort(key, kind="stable")
     key, values = key[order], y[some][order]
-    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    env[key[starts]] = np.maximum.reduceat(values, starts)
-    env = env.reshape(len(x), count)
+    if len(key):
+        starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        env[key[starts]] = np.maximum.reduceat(values, starts)
+    env = env.reshape(rows, count)
     edges = (lo + np.arange(count)) * _ENVELOPE_BIN
     xc = np.where(edges + _ENVELOPE_BIN <= 0.0, edges + _ENVELOPE_BIN, np.where(edges >= 0.0, edges, 0.0))
     return np.broadcast_to(xc, env.shape), np.where(np.isfinite(env), env, np.nan)
