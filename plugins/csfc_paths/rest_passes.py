@@ -38,7 +38,7 @@ from csfc_core.stages.spot_turns import SpotTurns
 
 from .boundary_passes import HOLE_CLEARANCE_MM, BoundaryPlan, _lines, uv_per_mm
 from .pass_points import pass_cc_points
-from .strip_cover import chain_strips, cover
+from .strip_cover import chain_strips, cover, robust_union
 
 FloatArray = NDArray[np.float64]
 
@@ -66,7 +66,7 @@ class _Covered:
             if good.size:
                 self.half_mm = min(self.half_mm, float(good.min()))
             covers.append(cover(self.request, strips, self.turns))
-        self.area = shapely.union_all([self.area, *covers])
+        self.area = robust_union([self.area, *covers])
 
     def rest(self) -> shapely.Geometry:
         """What of the region (holes and their clearance left out) is not covered, slivers dropped."""

@@ -206,10 +206,34 @@ def cover(request: PathRequest, c: ChainStrips, turns: SpotTurns | None = None) 
         # The segments that end within `back` mm of the vertex count what they do not finish.
         first = int(np.searchsorted(s, s[row + 1] - back, side="left"))
         for k in range(max(first - 1, 0), row + 1):
-            pieces[k] = shapely.difference(pieces[k], cut)
+            pieces[k] = _minus(pieces[k], cut)
     if len(c.P) > 1:
         pieces += _vertex_sectors(c, across, along)
-    return shapely.union_all(pieces)
+    pieces = np.array(pieces, dtype=object)
+    bad = ~shapely.is_valid(pieces)  # a strip of no width, a sector folded over a U-turn
+    pieces[bad] = shapely.make_valid(pieces[bad])
+    return robust_union(pieces)
+
+
+def robust_union(pieces) -> shapely.Geometry:
+    """The union of polygons, snapped to a grid of :data:`UNION_GRID` (u, v) units where GEOS's
+    overlay fails on edges that nearly coincide (a turn's sector starts on its strip's corner)."""
+    try:
+        return shapely.union_all(pieces)
+    except shapely.errors.GEOSException:
+        return shapely.union_all(pieces, grid_size=UNION_GRID)
+
+
+def _minus(a: shapely.Geometry, b: shapely.Geometry) -> shapely.Geometry:
+    """``a`` less ``b``, snapped as :func:`robust_union` where the overlay fails."""
+    try:
+        return shapely.difference(a, b)
+    except shapely.errors.GEOSException:
+        return shapely.difference(a, b, grid_size=UNION_GRID)
+
+
+#: Grid (in (u, v) units) of :func:`robust_union`'s snapped retry: far below any strip.
+UNION_GRID = 1e-9
 
 
 #: A turn of a chain's vertex (deg) from which its inside is cut (:func:`_jog_gap`); below it, a
@@ -306,7 +330,7 @@ def _jog_gap(c: ChainStrips, row: int, side: float, trails: tuple[float, float],
     # The footprint where the turn starts holds the triangle between the contact point and its
     # widest points either side (it is convex).
     front = Polygon([start, W0, start - t_out * d1 - y_out * n1])
-    gap = shapely.difference(gap, front)
+    gap = _minus(gap, front)
     if on_spot:
         # The fan of W0 turned about Q into W1, by the vertex's turn.
         phi = np.linspace(0.0, c.turn[row], max(2, int(np.ceil(abs(c.turn[row]) / (2.0 * np.pi / _DISC)))) + 1)
@@ -316,7 +340,7 @@ def _jog_gap(c: ChainStrips, row: int, side: float, trails: tuple[float, float],
         fan = shapely.make_valid(Polygon(np.vstack([Q, arc])))
         # and the footprint's front turned with it, at the fan's steps
         turned = [shapely.affinity.affine_transform(front, _turn_about(Q, e1, e2, f)) for f in phi[1:]]
-        gap = shapely.difference(gap, shapely.union_all([fan, *turned]))
+        gap = _minus(gap, robust_union([fan, *turned]))
     return (gap if not gap.is_empty else None), back
 
 
