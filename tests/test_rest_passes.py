@@ -58,6 +58,18 @@ def test_every_point_within_half_a_strip_of_a_bent_chain_is_covered():
     assert not shapely.contains_xy(cover, pts[far, 0], pts[far, 1]).any()
 
 
+def test_a_spur_finishes_round_its_tip():
+    """A chain that goes out and comes back the same way (a spur) turns by pi at its tip: the
+    tool turns on the spot there, and the cover holds the half disc beyond the tip."""
+    plane = Plane(a=24.0, b=24.0, c=0.0, d=0.0)
+    req = plate_request(plane)
+    uv = np.array([[0.2, 0.5], [0.6, 0.5], [0.2, 0.5]])
+    cover = strip_cover(req, uv)
+    angles = np.linspace(-0.5 * np.pi, 0.5 * np.pi, 41)
+    ahead = np.array([0.6, 0.5]) + 0.98 * (W / 2) / 24.0 * np.c_[np.cos(angles), np.sin(angles)]
+    assert shapely.contains_xy(cover, ahead[:, 0], ahead[:, 1]).all()
+
+
 def _island(cx=0.45, cy=0.5, r=0.17, n=24):
     return [[cx + r * math.cos(2 * math.pi * k / n), cy + r * math.sin(2 * math.pi * k / n)] for k in range(n)]
 

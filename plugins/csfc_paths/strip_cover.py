@@ -86,8 +86,11 @@ def _turns(surface, uv: FloatArray) -> FloatArray:
     e = np.diff(S, axis=0)
     a, b = e[:-1], e[1:]
     n = surface.normal(uv[1:-1, 0], uv[1:-1, 1])
-    cos = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
-    return np.arccos(np.clip(cos, -1.0, 1.0)) * np.sign(np.einsum("ij,ij->i", n, np.cross(a, b)))
+    size = np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+    cos = np.einsum("ij,ij->i", a, b) / size
+    sine = np.einsum("ij,ij->i", n, np.cross(a, b)) / size
+    # A reversal (a spur's tip) turns by pi either way: counted to the left.
+    return np.arccos(np.clip(cos, -1.0, 1.0)) * np.where(np.abs(sine) > 1e-12, np.sign(sine), 1.0)
 
 
 def bent_reach(request: PathRequest, uv: FloatArray, half: FloatArray, turn: FloatArray,
