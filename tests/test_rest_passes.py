@@ -27,15 +27,18 @@ def plate_request(surface, holes=(), width=W) -> PathRequest:
                        source="test.toml")
 
 
-def test_the_strip_of_a_straight_segment_is_its_length_times_the_width_on_the_surface():
+def test_the_strip_of_a_straight_segment_is_its_length_times_the_width_and_its_end_discs():
     """On a tilted plane the (u, v) cover of one segment, mapped to the surface, is a rectangle
-    of the segment's 3-D length by the strip width (no disc at the ends: only interior vertices)."""
+    of the segment's 3-D length by the strip width, with the half discs of half the width beyond
+    both ends: the test strip's footprint is a disc about the contact point (a ball end's)."""
     plane = Plane()
     req = plate_request(plane)
     uv = np.array([[0.2, 0.3], [0.7, 0.6]])
     cover = strip_cover(req, uv)
     length = float(np.linalg.norm(plane.point(*uv[1]) - plane.point(*uv[0])))
-    assert cover.area * plane.area_element == pytest.approx(length * W, rel=1e-9)
+    # The half discs are 16-gons: their area is that of the disc times sin(2 pi / 32) / (2 pi / 32).
+    polygon = np.sin(2 * np.pi / 32) / (2 * np.pi / 32)
+    assert cover.area * plane.area_element == pytest.approx(length * W + polygon * np.pi * (W / 2) ** 2, rel=1e-9)
 
 
 def test_every_point_within_half_a_strip_of_a_bent_chain_is_covered():

@@ -212,6 +212,7 @@ def cover(request: PathRequest, c: ChainStrips, turns: SpotTurns | None = None) 
             pieces[k] = _minus(pieces[k], cut)
     if len(c.P) > 1:
         pieces += _vertex_sectors(c, across, along)
+    pieces += _end_caps(request, c, across, along)
     pieces = np.array(pieces, dtype=object)
     bad = ~shapely.is_valid(pieces)  # a strip of no width, a sector folded over a U-turn
     pieces[bad] = shapely.make_valid(pieces[bad])
@@ -264,6 +265,31 @@ def _turn_about(Q: FloatArray, e1: FloatArray, e2: FloatArray, phi: float) -> li
     M = B @ R @ np.linalg.inv(B)
     off = Q - M @ Q
     return [M[0, 0], M[0, 1], M[1, 0], M[1, 1], off[0], off[1]]
+
+
+def _end_caps(request: PathRequest, c: ChainStrips, across: FloatArray, along: FloatArray) -> list[Polygon]:
+    """Where the footprint is widest abreast of its contact point (a ball end: it is a disc about
+    it), the half disc of the end segment's smaller reach beyond each end of the chain: behind
+    its first point and ahead of its last. A trailing footprint gets none (ahead of its contact
+    point it finishes nothing, and behind the first point its strip is not counted)."""
+    last = len(c.P) - 1
+    rows = np.array([0, 0, last, last], np.intp)
+    trail = _trails(request, c, rows, np.array([1.0, -1.0, 1.0, -1.0]))
+    out = []
+    for row, ahead, t in ((0, -1.0, trail[:2]), (last, 1.0, trail[2:])):
+        radius = float(min(c.left[row], c.right[row]))
+        if radius <= 0.0 or float(np.max(t)) > CAP_TRAIL_SHARE * radius:
+            continue
+        point = c.P[0] if ahead < 0 else c.Q[last]
+        phi = np.linspace(-0.5 * np.pi, 0.5 * np.pi, _DISC // 2 + 1)
+        arc = point + radius * (ahead * np.cos(phi)[:, None] * along[row] + np.sin(phi)[:, None] * across[row])
+        out.append(Polygon(arc))
+    return out
+
+
+#: A footprint whose widest points trail its contact point by at most this share of the reach
+#: counts as a disc about it (:func:`_end_caps`).
+CAP_TRAIL_SHARE = 0.05
 
 
 def _blend_start(request: PathRequest, c: ChainStrips, row: int) -> FloatArray:
