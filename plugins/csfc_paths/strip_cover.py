@@ -17,7 +17,9 @@ where the surface bends up across the feed; a ball end beside it):
   footprint round, and the sector between the strips is finished.
 * **The end of a chain** is swept on the spot, except beside a hole: there the strip is full only
   up to a trail's length before the last contact point, and ahead of that it is counted as a
-  taper, from the full half width a trail back to nothing at the end point, on both sides.
+  taper, from the full half width a trail back to nothing at the end point, on both sides. A
+  footprint that is widest abreast of its contact point (a ball end's disc) finishes the half
+  discs beyond both ends of the chain (:func:`_end_caps`).
 
 The strips count only feed moves, not the tool's footprint ahead of or behind its contact
 point, so what they miss is found on the safe side (:mod:`.rest_passes` finishes it).
