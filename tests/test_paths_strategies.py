@@ -152,7 +152,7 @@ def test_adaptive_sfc_runs_along_the_optimal_direction():
 
     along_x = plan("adaptive-sfc", s, g, strip=FakeStrip(s, direction=(1, 0, 0)))
     along_y = plan("adaptive-sfc", s, g, strip=FakeStrip(s, direction=(0, 1, 0)))
-    plain = plan("csfc", s, g)
+    plain = plan("csfc", s, g, {"kinematic_weight": 0.0})  # length alone: no preferred family
     assert share_along_xi(along_x) > 0.85
     assert share_along_xi(along_y) < 0.15
     assert 0.2 < share_along_xi(plain) < 0.8
@@ -161,8 +161,9 @@ def test_adaptive_sfc_runs_along_the_optimal_direction():
 def test_kinematic_weight_reduces_turns():
     s = Example1()
     g = Grid.uniform((0, 1), (0, 1), (41, 41))
-    plain = plan("csfc", s, g)
+    plain = plan("csfc", s, g, {"kinematic_weight": 0.0})  # the paper's pure length cost
     kin = plan("csfc", s, g, {"kinematic_weight": 1.0})
+    assert plan("csfc", s, g).info["kinematic_weight"] == 1.0  # the default pays for turns
     # Flat parts of Example 1 have many equally short trees: the straight ones cost nothing.
     assert kin.info["turns_grid"] < 0.3 * plain.info["turns_grid"]
     # The model counts the closed cycle's turns: the opened path loses those at its two ends.

@@ -201,8 +201,24 @@ def _goals(a: dict[str, Any], h: float) -> list[str]:
         f"* Gouges: at most {gouge4:.4f} mm in the four cells ({gouge_all:.4f} mm over all {len(a['cells'])}); "
         f"the chord tolerance is h / 20 = {h / 20:g} mm.",
         f"* CSFC on the harmonic grid is at {hc['ratio_to_bound']:.2f}× the lower bound (goal: 1.15×).",
+        _csfc_against_zigzag(c[("harmonic", "csfc")], c[("harmonic", "zigzag")]),
         _shortest(a),
     ]
+
+
+def _csfc_against_zigzag(csfc: dict[str, Any], zigzag: dict[str, Any]) -> str:
+    """The paper's claim on the adapted grid, in what the machine travels and takes."""
+    lengths = [x.get("cl_feed_length_mm") for x in (csfc, zigzag)]
+    if not all(lengths):
+        return "* Harmonic CSFC against harmonic zigzag: not both measured."
+    ratio = lengths[0] / lengths[1]
+    word = "shorter" if ratio < 1 else "longer"
+    line = (f"* Harmonic CSFC against harmonic zigzag (the paper has CSFC shorter): CL feed length "
+            f"{lengths[0]:.1f} mm against {lengths[1]:.1f} mm, {abs(ratio - 1) * 100:.1f} % {word}")
+    times = [x.get("machining_time_s") for x in (csfc, zigzag)]
+    if all(times):
+        line += f"; machining time {times[0] / 60:.1f} against {times[1] / 60:.1f} min"
+    return line + "."
 
 
 def _shortest(a: dict[str, Any]) -> str:
@@ -265,6 +281,10 @@ def render(a: dict[str, Any]) -> str:
         "along both grid",
         "  families, so our CSFC grid satisfies W ≤ T across both families (the paper's Eqs. 2 and 3 both",
         f"  applied); the cell-centre path then runs through every cell. Our harmonic grid has {hc['grid_nodes']} nodes.",
+        "* **Our cover-and-merge pays for turns** (`kinematic_weight = 1`, one grid step per 90° turn;",
+        "  `0` is the paper's pure length cost, see [turn cost](algorithms.md#turn-cost)). The machine",
+        "  travels the tool tip's path, and a flat end turns about its contact point: each turn of the",
+        "  paper's far more winding tree is a quarter circle of the tip while the CC point stands still.",
         "* **The harmonic generator needed two changes to converge** on this surface (see",
         "  `plugins/csfc_grids/harmonic.py`): the artificial gradient p is aligned with the direction of",
         "  the narrowest strip (the literal (f_u, f_v) compresses along the diagonal and diverges here),",

@@ -12,9 +12,15 @@ are produced and joined by retract/rapid/plunge moves (``info["pieces"]``).
 
 Kinematic weight (beyond the paper)
 -----------------------------------
-With ``kinematic_weight = k > 0`` a merge also pays for the direction
-changes it creates: one 90-degree turn costs ``k`` times the mean edge
-length, so ``k = 1`` trades one turn against one extra grid step. Whether a
+A merge also pays for the direction changes it creates: one 90-degree turn
+costs ``kinematic_weight = k`` times the mean edge length, so the default
+``k = 1`` trades one turn against one extra grid step (``k = 0`` is the
+paper's pure length cost). The CC length is the paper's measure, but the
+machine travels the tool tip's: a flat end turns about its contact point, so
+every turn adds about ``r pi / 2`` of feed while the CC point stands still,
+and the rotary axes turn at their speed limit meanwhile. The tree with the
+fewest turns per length is what the machine runs fastest
+(docs/algorithms.md#turn-cost has the figures). Whether a
 vertex of the merged cycle is a turn depends on both of its block sides
 (straight exactly when one of the two was merged), so the penalty is not a
 fixed edge weight. The tree minimising length + turn cost is searched from
@@ -87,7 +93,7 @@ COVER_MERGE_OPTIONS = [
         NUMBER,
         "Cost of one 90-degree turn of the path, in mean grid steps, added to the merge cost "
         "(0: the paper's pure length cost).",
-        default=0.0,
+        default=1.0,
         ge=0,
     ),
     SAFE_HEIGHT,
