@@ -71,6 +71,12 @@ class ConstantStrip:
     def spacing_limit(self, a, b):
         return np.full(np.shape(a)[:-1], self.w)
 
+    def pose(self, u, v, feed):
+        """The tip at the CC point, the axis along the normal (turns cost no tip travel)."""
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        zero = np.zeros(u.shape)
+        return self.surface.point(u, v), self.surface.normal(u, v), zero, zero
+
     def best_direction(self, u, v, samples=72):
         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
         n = self.surface.normal(u, v)

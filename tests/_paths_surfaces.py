@@ -115,6 +115,13 @@ class FakeStrip:
         zero = np.zeros(np.shape(np.asarray(u, float)))
         return zero, zero
 
+    def pose(self, u, v, feed):
+        """A ball end's, shrunk to its centre: the tip at the CC point, the axis along the normal
+        (a turn on the spot moves no tip, so the default turn cost is the paper's: none)."""
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        zero = np.zeros(u.shape)
+        return self.surface.point(u, v), self.surface.normal(u, v), zero, zero
+
     def best_direction(self, u, v, samples: int = 72):
         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
         n = self.surface.normal(u, v)

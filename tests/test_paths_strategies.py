@@ -163,7 +163,7 @@ def test_kinematic_weight_reduces_turns():
     g = Grid.uniform((0, 1), (0, 1), (41, 41))
     plain = plan("csfc", s, g, {"kinematic_weight": 0.0})  # the paper's pure length cost
     kin = plan("csfc", s, g, {"kinematic_weight": 1.0})
-    assert plan("csfc", s, g).info["kinematic_weight"] == 1.0  # the default pays for turns
+    assert plan("csfc", s, g).info["turn_cost_mm"] == 0.0  # the default: what the tip travels, here none
     # Flat parts of Example 1 have many equally short trees: the straight ones cost nothing.
     assert kin.info["turns_grid"] < 0.3 * plain.info["turns_grid"]
     # The model counts the closed cycle's turns: the opened path loses those at its two ends.

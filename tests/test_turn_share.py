@@ -67,13 +67,13 @@ def turn_runs(path) -> list[float]:
 
 @pytest.fixture(scope="module")
 def plane_paths():
-    return {weight: oriented(options=f"kinematic_weight = {weight}") for weight in ("0.0", "1.0")}
+    return {"0.0": oriented(options="kinematic_weight = 0.0"), "default": oriented()}
 
 
 def test_each_turn_on_the_spot_swings_the_tip_a_quarter_circle(plane_paths):
     """Each corner of the plane's grid path is a 90-degree turn: the tip's run there is at most the
     arc ``r cos(lead) pi / 2`` and at least its chord in 15-degree steps (the orientation's)."""
-    state = plane_paths["1.0"]
+    state = plane_paths["default"]
     lead = float(np.nanmax(state.path.lead_rad))
     arc = RADIUS * math.cos(lead) * math.pi / 2
     chords = 6 * 2 * RADIUS * math.cos(lead) * math.sin(math.radians(7.5))
@@ -90,7 +90,10 @@ def test_the_default_turn_cost_finds_the_comb_on_a_plane(plane_paths):
     """A closed cycle through an n x m cell grid (n <= m) that runs along the long side turns twice
     per row, a comb's 2 n turns (the fewest, up to the two at its spine); the default merge cost
     finds it, the pure length cost makes about twice as many, at the same CC length."""
-    plain, default = plane_paths["0.0"], plane_paths["1.0"]
+    plain, default = plane_paths["0.0"], plane_paths["default"]
+    # The default cost of a turn: the flat end's tip, r cos(lead) from the normal, on a quarter circle.
+    lead = float(np.nanmax(default.path.lead_rad))
+    assert default.report["path"]["turn_cost_mm"] == pytest.approx(RADIUS * math.cos(lead) * math.pi / 2, rel=1e-6)
     n = min(default.grid.cell_shape)
     assert default.report["path"]["turns_model"] <= 2 * n + 2
     assert default.report["path"]["turns_grid"] < 0.7 * plain.report["path"]["turns_grid"]
@@ -110,4 +113,17 @@ def test_the_turn_share_of_the_tip_feed_is_bounded_by_the_turns(plane_paths):
         bound = (turns + 6 * pieces) * RADIUS * math.pi / 2
         assert 0.0 < metrics["turn_length_mm"] <= bound
         shares[weight] = metrics["turn_share"]
-    assert shares["1.0"] < 0.7 * shares["0.0"]
+    assert shares["default"] < 0.7 * shares["0.0"]
+
+
+def test_a_ball_end_s_turns_cost_only_its_tip_s_small_swing():
+    """A ball end's centre lies on the normal through its contact point; at lead ``lam`` its tip,
+    ``r`` down the axis from the centre, is ``r sin(lam)`` from the normal, and a quarter turn
+    costs that quarter circle: the merge cost stays (nearly) the paper's."""
+    registry = default_registry()
+    text = PLANE_JOB.format(radius=RADIUS, strategy="csfc", options="").replace('kind = "flat"', 'kind = "ball"')
+    job = load_job_text(text + "\n[orientation]\nlead = 2.0\n", source="plane.toml", base_dir=Path("."),
+                        registry=registry)
+    state = run_job(job, registry, until="path", plots=False)
+    expected = RADIUS * math.sin(math.radians(2.0)) * math.pi / 2
+    assert state.report["path"]["turn_cost_mm"] == pytest.approx(expected, rel=1e-6)

@@ -13,14 +13,16 @@ are produced and joined by retract/rapid/plunge moves (``info["pieces"]``).
 Kinematic weight (beyond the paper)
 -----------------------------------
 A merge also pays for the direction changes it creates: one 90-degree turn
-costs ``kinematic_weight = k`` times the mean edge length, so the default
-``k = 1`` trades one turn against one extra grid step (``k = 0`` is the
+costs ``kinematic_weight = k`` times the mean edge length (``k = 0`` is the
 paper's pure length cost). The CC length is the paper's measure, but the
-machine travels the tool tip's: a flat end turns about its contact point, so
-every turn adds about ``r pi / 2`` of feed while the CC point stands still,
-and the rotary axes turn at their speed limit meanwhile. The tree with the
-fewest turns per length is what the machine runs fastest
-(docs/algorithms.md#turn-cost has the figures). Whether a
+machine travels the tool tip's: the tool turns on the spot about its contact
+point (``csfc_core.stages.spot_turns``), so a quarter turn adds the tip's
+quarter circle round the surface normal while the CC point stands still. By
+default a turn costs exactly that, measured from the strip model's poses at
+the cells (:func:`quarter_turn_travel`): about ``r pi / 2`` for a flat end,
+next to nothing for a ball end, whose centre lies on the normal. The merge
+cost is then the tip's feed length (docs/algorithms.md#turn-cost has the
+figures). Whether a
 vertex of the merged cycle is a turn depends on both of its block sides
 (straight exactly when one of the two was merged), so the penalty is not a
 fixed edge weight. The tree minimising length + turn cost is searched from
@@ -92,8 +94,9 @@ COVER_MERGE_OPTIONS = [
         "kinematic_weight",
         NUMBER,
         "Cost of one 90-degree turn of the path, in mean grid steps, added to the merge cost "
-        "(0: the paper's pure length cost).",
-        default=1.0,
+        "(default: what the tool tip travels on a quarter turn on the spot, from the strip model's "
+        "poses; 0: the paper's pure length cost).",
+        default=None,
         ge=0,
     ),
     SAFE_HEIGHT,
@@ -125,6 +128,8 @@ class CsfcStrategy(PathStrategy):
         cost_xi, cost_eta, extra = self.merge_weights(request, uv, P, w_xi, w_eta, opts)
         both = np.concatenate([cost_xi[active[:-1] & active[1:]], cost_eta[active[:, :-1] & active[:, 1:]]])
         mean_step = float(both.mean()) if both.size else 0.0
+        weight = opts["kinematic_weight"]
+        turn_cost = weight * mean_step if weight is not None else quarter_turn_travel(request, uv, P, active)
         start = None
         if opts["start"] is not None:
             d2 = ((uv - np.asarray(opts["start"])) ** 2).sum(axis=-1)
@@ -136,7 +141,7 @@ class CsfcStrategy(PathStrategy):
             w_eta,
             start=start,
             open_at=opts["open_at"],
-            turn_cost=opts["kinematic_weight"] * mean_step,
+            turn_cost=turn_cost,
             cost_xi=None if cost_xi is w_xi else cost_xi,
             cost_eta=None if cost_eta is w_eta else cost_eta,
         )
@@ -158,7 +163,8 @@ class CsfcStrategy(PathStrategy):
             "cc_path_length_mm": piece_length([c[:, 0] * m + c[:, 1] for c in ordered], (n, m), w_xi, w_eta),
             "closed_cycles": int(sum(len(c) > 2 and np.array_equal(c[0], c[-1]) for c in ordered)),
             "turns_grid": int(sum(_grid_turns(c) for c in ordered)),
-            "kinematic_weight": opts["kinematic_weight"],
+            "kinematic_weight": turn_cost / mean_step if mean_step > 0 else 0.0,
+            "turn_cost_mm": turn_cost,
         }
         key = "weighted_" if weighted else ""
         info.update(
@@ -174,6 +180,51 @@ class CsfcStrategy(PathStrategy):
         info.update(centre_spacing(request, uv, active))
         request.progress(3, 3, f"{self.name}: done")
         return assemble(request, chains, strategy=self.name, safe_height=opts["safe_height"], info=info)
+
+
+#: Cells sampled for :func:`quarter_turn_travel` (evenly along the active cells, in order).
+TURN_SAMPLES = 1024
+
+
+def quarter_turn_travel(request: PathRequest, uv: np.ndarray, P: np.ndarray, active: np.ndarray) -> float:
+    """What the tool tip travels (mm) while the tool turns a quarter turn on the spot about its
+    contact point: ``rho pi / 2``, with ``rho`` the tip's distance from the surface normal through
+    the CC point in the strip model's pose (feed along the first grid family), averaged over up
+    to :data:`TURN_SAMPLES` active cells. A flat end's tip, the centre of its bottom, is
+    ``r cos(lead)`` from the normal; a ball end's centre is on it, so its tip swings only
+    ``r sin(lead)`` out.
+
+    >>> from types import SimpleNamespace
+    >>> from csfc_core.contracts.geometry import Derivatives
+    >>> class Plane:
+    ...     def derivatives(self, u, v, order=1):
+    ...         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+    ...         one, zero = np.ones(u.shape + (1,)), np.zeros(u.shape + (1,))
+    ...         return Derivatives(S=np.stack([u, v, 0 * u], -1), Su=one * [1.0, 0, 0], Sv=one * [0, 1.0, 0])
+    >>> class TrailingTip:  # a tip 3 mm behind the contact point, 1 mm up the normal
+    ...     def pose(self, u, v, feed):
+    ...         S = np.stack([u, v, 0 * u], -1)
+    ...         return S - 3.0 * feed + [0, 0, 1.0], None, None, None
+    >>> uv = np.stack(np.meshgrid([0.5, 1.5], [0.5, 1.5], indexing="ij"), -1)
+    >>> request = SimpleNamespace(surface=Plane(), strip=TrailingTip())
+    >>> round(quarter_turn_travel(request, uv, None, np.ones((2, 2), bool)), 6)  # 3 pi / 2
+    4.712389
+    """
+    cells = np.flatnonzero(active.ravel())
+    if cells.size == 0:
+        return 0.0
+    pick = cells[np.unique(np.linspace(0, cells.size - 1, min(TURN_SAMPLES, cells.size)).round().astype(int))]
+    u, v = uv[..., 0].ravel()[pick], uv[..., 1].ravel()[pick]
+    d = request.surface.derivatives(u, v, order=1)
+    normal = np.cross(d.Su, d.Sv)
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    feed = d.Su / np.linalg.norm(d.Su, axis=-1, keepdims=True)
+    tips = np.asarray(request.strip.pose(u, v, feed)[0], float)
+    offset = tips - d.S
+    radial = offset - np.einsum("ij,ij->i", offset, normal)[:, None] * normal
+    rho = np.linalg.norm(radial, axis=-1)
+    rho = rho[np.isfinite(rho)]
+    return float(rho.mean() * np.pi / 2) if rho.size else 0.0
 
 
 def centre_spacing(request: PathRequest, uv: np.ndarray, active: np.ndarray) -> dict[str, Any]:
