@@ -129,7 +129,7 @@ class CsfcStrategy(PathStrategy):
         both = np.concatenate([cost_xi[active[:-1] & active[1:]], cost_eta[active[:, :-1] & active[:, 1:]]])
         mean_step = float(both.mean()) if both.size else 0.0
         weight = opts["kinematic_weight"]
-        turn_cost = weight * mean_step if weight is not None else quarter_turn_travel(request, uv, P, active)
+        turn_cost = weight * mean_step if weight is not None else quarter_turn_travel(request, uv, active)
         start = None
         if opts["start"] is not None:
             d2 = ((uv - np.asarray(opts["start"])) ** 2).sum(axis=-1)
@@ -186,7 +186,7 @@ class CsfcStrategy(PathStrategy):
 TURN_SAMPLES = 1024
 
 
-def quarter_turn_travel(request: PathRequest, uv: np.ndarray, P: np.ndarray, active: np.ndarray) -> float:
+def quarter_turn_travel(request: PathRequest, uv: np.ndarray, active: np.ndarray) -> float:
     """What the tool tip travels (mm) while the tool turns a quarter turn on the spot about its
     contact point: ``rho pi / 2``, with ``rho`` the tip's distance from the surface normal through
     the CC point in the strip model's pose (feed along the first grid family), averaged over up
@@ -207,7 +207,7 @@ def quarter_turn_travel(request: PathRequest, uv: np.ndarray, P: np.ndarray, act
     ...         return S - 3.0 * feed + [0, 0, 1.0], None, None, None
     >>> uv = np.stack(np.meshgrid([0.5, 1.5], [0.5, 1.5], indexing="ij"), -1)
     >>> request = SimpleNamespace(surface=Plane(), strip=TrailingTip())
-    >>> round(quarter_turn_travel(request, uv, None, np.ones((2, 2), bool)), 6)  # 3 pi / 2
+    >>> round(quarter_turn_travel(request, uv, np.ones((2, 2), bool)), 6)  # 3 pi / 2
     4.712389
     """
     cells = np.flatnonzero(active.ravel())
