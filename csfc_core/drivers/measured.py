@@ -217,7 +217,7 @@ def _csfc_against_zigzag(csfc: dict[str, Any], zigzag: dict[str, Any]) -> str:
             f"{lengths[0]:.1f} mm against {lengths[1]:.1f} mm, {abs(ratio - 1) * 100:.1f} % {word}")
     times = [x.get("machining_time_s") for x in (csfc, zigzag)]
     if all(times):
-        line += f"; machining time {times[0] / 60:.1f} against {times[1] / 60:.1f} min"
+        line += f"; machining time {times[0] / 60:.2f} against {times[1] / 60:.2f} min"
     return line + "."
 
 
