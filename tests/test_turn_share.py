@@ -5,7 +5,7 @@ A flat end turns on the spot about its contact point (``csfc_core.stages.spot_tu
 point stands still while the tip, at ``r cos(lead)`` from the axis of the turn (the surface
 normal at the contact point), swings round it. On a plane every spanning tree of the cell cover
 has the same CC length, so the paper's pure length cost leaves the turns to chance, while the
-default turn cost must find the fewest: a comb, two turns per pair of rows.
+default turn cost must find the fewest: a comb, two turns per row.
 """
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ def test_the_default_turn_cost_finds_the_comb_on_a_plane(plane_paths):
 
 
 def test_the_turn_share_of_the_tip_feed_is_bounded_by_the_turns(plane_paths):
-    """Turn length within the quarter circles of the grid turns plus the chain's ends (three
+    """Turn length within the quarter circles of the grid turns plus each chain's two ends (three
     quarter turns at most each), and its share of the CL feed length at the default falls with
     the turns."""
     shares = {}
