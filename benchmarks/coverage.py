@@ -70,6 +70,7 @@ def job_texts(registry, names: list[str]) -> dict[str, str]:
 def cell(registry, name: str, text: str, strategy: str, grid: str | None = None) -> dict:
     raw = tomllib.loads(text)
     raw["path"] = {"strategy": strategy}  # the job's path options belong to its own strategy
+    raw.get("grid", {}).pop("direction", None)  # and so does its grid's direction: the grid follows the path
     if grid is not None:
         raw["grid"] = {"generator": grid}
     clock = time.perf_counter()

@@ -66,6 +66,9 @@ CASES = {
     # half a cell from the edge and left a triangle ahead of the last contact point uncut
     "plane-csfc": ("0*u", 40.0, 0.1, 1.0, "iso-parametric", "csfc", ""),
     "plane-csfc-harmonic": ("0*u", 40.0, 0.05, 1.0, "harmonic", "csfc", ""),
+    # the spiral ends at the centre node: its last track, stopped there, left the half step ahead
+    # of it to nobody (3.8 h 0.9 mm ahead of the centre, 14 samples uncut)
+    "plane-spiral": ("0*u", 30.0, 0.1, 1.0, "iso-parametric", "spiral", ""),
     # iso-scallop: tracks offset by the strip width, linked along the domain's edges
     "plane-iso-scallop-lead5": ("0*u", 24.0, 0.05, 5.0, "iso-parametric", "iso-scallop", ""),
     "cylinder-iso-scallop": ("-sqrt(900 - (30*u - 15)**2)", 30.0, 0.1, 1.0, "iso-parametric", "iso-scallop", "u"),

@@ -235,13 +235,23 @@ def test_spiral_order_visits_every_node_once_with_neighbour_steps():
         assert o[0].tolist() == [0, 0]
 
 
+def spiral_nodes(uv, carried: bool):
+    """The CC points of a spiral plan, less the last when the spiral ends at an inside node: that
+    track is carried on half its last step (the centre's half step ahead is nobody else's)."""
+    uv = uv[~np.isnan(uv[:, 0])]
+    if carried:
+        np.testing.assert_allclose(uv[-1], uv[-2] + 0.5 * (uv[-2] - uv[-3]), atol=1e-12)
+        uv = uv[:-1]
+    return uv
+
+
 @pytest.mark.parametrize("inward", [True, False])
 def test_spiral_plan(inward):
     s = Wave()
     g = Grid.uniform((0, 1), (0, 1), (12, 9))
     tp = plan("spiral", s, g, {"inward": inward})
     check_structure(tp)
-    ij = node_index(g, tp.uv[~np.isnan(tp.uv[:, 0])])
+    ij = node_index(g, spiral_nodes(tp.uv, carried=inward))
     assert len(ij) == 12 * 9 == len(np.unique(ij[:, 0] * 100 + ij[:, 1]))
     assert tp.info["pieces"] == 1
     outer = (ij[:, 0] == 0) | (ij[:, 0] == 11) | (ij[:, 1] == 0) | (ij[:, 1] == 8)
@@ -251,7 +261,7 @@ def test_spiral_plan(inward):
     mask[3:6, 2:5] = False
     holed = plan("spiral", s, Grid(g.U, g.V, mask), {"inward": inward})
     check_structure(holed)
-    ij = node_index(g, holed.uv[~np.isnan(holed.uv[:, 0])])
+    ij = node_index(g, spiral_nodes(holed.uv, carried=inward))
     assert len(ij) == active_nodes(mask).sum() == len(np.unique(ij[:, 0] * 100 + ij[:, 1]))
 
 

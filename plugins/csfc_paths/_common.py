@@ -271,6 +271,31 @@ def extend_cell_ends(request: PathRequest, chains: Sequence[Chain]) -> tuple[lis
     return out, added
 
 
+def carry_on_node_end(request: PathRequest, chain: Chain) -> Chain:
+    """A chain of grid nodes whose last node lies inside the region (with active cells all round
+    it: the caller's to check), carried on by half its last step (straight in (u, v), no further
+    than the region).
+
+    The neighbouring tracks finish up to half a node step from a node, and the tool cuts behind or
+    around its contact point, not ahead of it: a track that ends at an interior node (a spiral at
+    its centre) leaves the half step ahead of it to nobody. On a 30 mm plane with nodes 5 mm apart,
+    a flat end r = 3 mm left the spot 0.9 mm ahead of the spiral's centre at 3.8 h.
+    """
+    uv = np.asarray(chain.uv, float)
+    if len(uv) < 2:
+        return chain
+    d = uv[-1] - uv[-2]
+    if not np.all(np.isfinite(d)) or np.hypot(*d) <= 1e-12:
+        return chain
+    q = uv[-1] + 0.5 * d
+    if request.region is not None:
+        q = _clip_to_region(request.region, uv[-1], q)
+    if q is None or np.hypot(*(q - uv[-1])) <= 1e-9 * max(1.0, np.hypot(*d)):
+        return chain
+    cells = None if chain.cells is None else np.vstack([chain.cells, np.full((1, 2), -1, np.int64)])
+    return Chain(uv=np.vstack([uv, q[None]]), cells=cells)
+
+
 # ---------------------------------------------------------------- assembling
 def _unit(x: FloatArray) -> tuple[FloatArray, BoolArray]:
     norm = np.linalg.norm(x, axis=-1, keepdims=True)

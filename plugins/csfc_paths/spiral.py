@@ -25,7 +25,8 @@ from csfc_core.contracts.interfaces import PathRequest, PathStrategy
 from csfc_core.contracts.model import Toolpath
 from csfc_core.contracts.schema import BOOLEAN, Option, Schema
 
-from ._common import Chain, active_nodes, assemble, node_steps_on_surface, read_options, require_active, runs
+from ._common import (Chain, active_nodes, assemble, carry_on_node_end, node_steps_on_surface, read_options,
+                      require_active, runs)
 from .linking import SAFE_HEIGHT
 
 
@@ -49,6 +50,13 @@ def spiral_order(n1: int, n2: int) -> np.ndarray:
                 parts.append(np.column_stack([is_, np.full(len(is_), j0)]))
         r += 1
     return np.vstack(parts).astype(np.int64)
+
+
+def _inside_active(active: np.ndarray, node: np.ndarray) -> bool:
+    """True when all four cells round the grid node ``(i, j)`` are active."""
+    i, j = int(node[0]), int(node[1])
+    n, m = active.shape
+    return 0 < i < n and 0 < j < m and bool(active[i - 1 : i + 1, j - 1 : j + 1].all())
 
 
 class SpiralStrategy(PathStrategy):
@@ -75,5 +83,9 @@ class SpiralStrategy(PathStrategy):
         ok = node_steps_on_surface(active, seq[:-1], seq[1:])
         nodes_uv = grid.nodes()
         chains = [Chain(uv=nodes_uv[seq[a:b, 0], seq[a:b, 1]]) for a, b in runs(ok)]
+        # The inward spiral ends at the centre: a track that ends at a node inside the active
+        # cells is carried on half a step (into those cells).
+        ends = [seq[b - 1] for a, b in runs(ok)]
+        chains = [carry_on_node_end(request, c) if _inside_active(active, end) else c for c, end in zip(chains, ends)]
         info = {"inward": opts["inward"], "rings": int((min(grid.node_shape) + 1) // 2)}
         return assemble(request, chains, strategy=self.name, safe_height=opts["safe_height"], info=info)
