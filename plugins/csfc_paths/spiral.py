@@ -82,10 +82,11 @@ class SpiralStrategy(PathStrategy):
         seq = order[keep]
         ok = node_steps_on_surface(active, seq[:-1], seq[1:])
         nodes_uv = grid.nodes()
-        chains = [Chain(uv=nodes_uv[seq[a:b, 0], seq[a:b, 1]]) for a, b in runs(ok)]
-        # The inward spiral ends at the centre: a track that ends at a node inside the active
+        # The inward spiral ends at the centre: a piece that ends at a node inside the active
         # cells is carried on half a step (into those cells).
-        ends = [seq[b - 1] for a, b in runs(ok)]
-        chains = [carry_on_node_end(request, c) if _inside_active(active, end) else c for c, end in zip(chains, ends)]
+        chains = []
+        for a, b in runs(ok):
+            chain = Chain(uv=nodes_uv[seq[a:b, 0], seq[a:b, 1]])
+            chains.append(carry_on_node_end(request, chain) if _inside_active(active, seq[b - 1]) else chain)
         info = {"inward": opts["inward"], "rings": int((min(grid.node_shape) + 1) // 2)}
         return assemble(request, chains, strategy=self.name, safe_height=opts["safe_height"], info=info)
