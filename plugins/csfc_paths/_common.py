@@ -220,22 +220,31 @@ def _clip_to_region(region, p: FloatArray, q: FloatArray) -> FloatArray | None:
     return np.asarray(seg.interpolate(t).coords[0], float)
 
 
+def _step(uv: FloatArray, before: FloatArray) -> FloatArray | None:
+    """The segment ``before -> uv`` as a (u, v) step, None when it has no direction."""
+    d = uv - before
+    return d if np.all(np.isfinite(d)) and np.hypot(*d) > 1e-12 else None
+
+
+def _carried_on(request: PathRequest, uv: FloatArray, d: FloatArray, t: float) -> FloatArray | None:
+    """``uv + t d`` clipped to the region, or None when that gets nowhere."""
+    q = uv + t * d
+    if request.region is not None:
+        q = _clip_to_region(request.region, uv, q)
+    return q if q is not None and np.hypot(*(q - uv)) > 1e-9 * max(1.0, t * np.hypot(*d)) else None
+
+
 def _end_point(request: PathRequest, uv: FloatArray, cell: IntArray, before: FloatArray) -> FloatArray | None:
     """Where the segment ``before -> uv`` carried on leaves the cell ``cell`` (clipped to the
     region), or None when it gets nowhere."""
-    d = uv - before
-    if not np.all(np.isfinite(d)) or np.hypot(*d) <= 1e-12:
+    d = _step(uv, before)
+    if d is None:
         return None
     i, j = int(cell[0]), int(cell[1])
     U, V = request.grid.U, request.grid.V
     corners = np.array([[U[i, j], V[i, j]], [U[i + 1, j], V[i + 1, j]], [U[i + 1, j + 1], V[i + 1, j + 1]], [U[i, j + 1], V[i, j + 1]]])
     t = _ray_exit(corners, uv, d)
-    if t is None:
-        return None
-    q = uv + t * d
-    if request.region is not None:
-        q = _clip_to_region(request.region, uv, q)
-    return q if q is not None and np.hypot(*(q - uv)) > 1e-9 * max(1.0, t * np.hypot(*d)) else None
+    return None if t is None else _carried_on(request, uv, d, t)
 
 
 def extend_cell_ends(request: PathRequest, chains: Sequence[Chain]) -> tuple[list[Chain], int]:
@@ -282,15 +291,9 @@ def carry_on_node_end(request: PathRequest, chain: Chain) -> Chain:
     a flat end r = 3 mm left the spot 0.9 mm ahead of the spiral's centre at 3.8 h.
     """
     uv = np.asarray(chain.uv, float)
-    if len(uv) < 2:
-        return chain
-    d = uv[-1] - uv[-2]
-    if not np.all(np.isfinite(d)) or np.hypot(*d) <= 1e-12:
-        return chain
-    q = uv[-1] + 0.5 * d
-    if request.region is not None:
-        q = _clip_to_region(request.region, uv[-1], q)
-    if q is None or np.hypot(*(q - uv[-1])) <= 1e-9 * max(1.0, np.hypot(*d)):
+    d = _step(uv[-1], uv[-2]) if len(uv) >= 2 else None
+    q = None if d is None else _carried_on(request, uv[-1], d, 0.5)
+    if q is None:
         return chain
     cells = None if chain.cells is None else np.vstack([chain.cells, np.full((1, 2), -1, np.int64)])
     return Chain(uv=np.vstack([uv, q[None]]), cells=cells)
