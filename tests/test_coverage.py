@@ -69,6 +69,9 @@ CASES = {
     # the spiral ends at the centre node: its last track, stopped there, left the half step ahead
     # of it to nobody (3.8 h 0.9 mm ahead of the centre, 14 samples uncut)
     "plane-spiral": ("0*u", 30.0, 0.1, 1.0, "iso-parametric", "spiral", ""),
+    # gilbert's curve on the 6 x 7 cells has one diagonal step: the tool turned back by 135 degrees
+    # and left 1.25 h in the cell it turned in (peak at (u, v) = (0.68, 0.73))
+    "cylinder-hilbert": ("-sqrt(900 - (30*u - 15)**2)", 30.0, 0.1, 1.0, "iso-parametric", "hilbert", ""),
     # iso-scallop: tracks offset by the strip width, linked along the domain's edges
     "plane-iso-scallop-lead5": ("0*u", 24.0, 0.05, 5.0, "iso-parametric", "iso-scallop", ""),
     "cylinder-iso-scallop": ("-sqrt(900 - (30*u - 15)**2)", 30.0, 0.1, 1.0, "iso-parametric", "iso-scallop", "u"),

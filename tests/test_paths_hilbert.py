@@ -18,6 +18,7 @@ from csfc_paths.hilbert import (
     hilbert_items,
     hilbert_square,
     items_adjacent,
+    square_diagonals,
     split_items,
     too_wide,
 )
@@ -132,9 +133,64 @@ def test_masked_grid_and_non_power_of_two():
     g = Grid(g.U, g.V, mask)
     tp = HilbertStrategy().plan(request(s, g, {"refine": False}, chord_tolerance=1e3))
     cc = tp.cells[tp.cells[:, 0] >= 0]
-    assert len(cc) == mask.sum()
+    # every active cell once, plus the cells that the curve's diagonal steps go round
+    assert tp.info["diagonal_corners"] >= 1
+    assert len(cc) == mask.sum() + tp.info["diagonal_corners"]
     assert len(np.unique(cc[:, 0] * 100 + cc[:, 1])) == mask.sum()
     assert mask[cc[:, 0], cc[:, 1]].all()
     assert tp.info["base_curve"] == "gilbert"
     assert tp.metrics()["retracts"] == tp.info["pieces"] >= 2
     assert tp.kinds[0] == MoveKind.RAPID and tp.kinds[-1] == MoveKind.RETRACT
+
+
+@pytest.mark.parametrize("shape", [(3, 3), (5, 4), (6, 7), (9, 5), (7, 11)])
+def test_diagonal_steps_go_round_a_corner(shape):
+    cells = gilbert_order(*shape)
+    x, y = cells[:, 0].astype(float), cells[:, 1].astype(float)
+    h = np.ones(len(x))
+    active = np.ones(shape, bool)
+    x2, y2, h2, added = square_diagonals(active, x, y, h)
+    diagonals = int((np.abs(np.diff(x)) + np.abs(np.diff(y)) == 2).sum())
+    assert added == diagonals
+    step = np.abs(np.diff(x2)) + np.abs(np.diff(y2))
+    assert np.all(step == 1)  # every step now crosses a shared side
+    # the corner is not the way the tool came, nor the way it goes on (the turns are 90 degrees),
+    # except on a Z (arrival and departure parallel), which must turn back once
+    P = np.column_stack([x2, y2])
+    d = np.diff(P, axis=0)
+    back = np.einsum("ij,ij->i", d[:-1], d[1:]) < 0
+    c = cells.astype(float)
+    dc = np.diff(c, axis=0)
+    zs = sum(
+        1
+        for k in np.flatnonzero(np.abs(dc).sum(axis=1) == 2)
+        if 0 < k < len(dc) - 1 and np.array_equal(dc[k - 1], dc[k + 1])
+    )
+    assert back.sum() == zs
+    # the cells visited are the curve's, once each, plus one per corner
+    assert len(P) == len(cells) + added
+    assert len(np.unique(P[:, 0] * 100 + P[:, 1])) == len(cells)
+
+
+def test_diagonal_corner_needs_an_active_cell():
+    x, y, h = np.array([0.0, 1.0]), np.array([0.0, 1.0]), np.ones(2)
+    active = np.array([[True, False], [False, True]])
+    assert square_diagonals(active, x, y, h)[3] == 0  # both corner cells are holes: left to the linking
+    active[1, 0] = True
+    x2, y2, _, added = square_diagonals(active, x, y, h)
+    assert added == 1 and (x2[1], y2[1]) == (1.0, 0.0)
+
+
+def test_turns_back_are_carried_on_to_the_cell_edge():
+    s = Example1()
+    g = Grid.uniform((0, 1), (0, 1), (6, 5))  # 5 x 4 cells: gilbert's curve has a Z, one turn back
+    tp = HilbertStrategy().plan(request(s, g, {"refine": False}, chord_tolerance=1e3))
+    assert tp.info["reversal_points"] == 1
+    feed = tp.uv[tp.kinds == MoveKind.FEED]
+    d = np.diff(feed, axis=0)
+    k = int(np.flatnonzero(np.einsum("ij,ij->i", d[:-1], d[1:]) < -1e-12)[0]) + 1
+    # the turn back happens on the edge of the cell, half a cell past the centre it came through
+    centres = g.cell_centres().reshape(-1, 2)
+    before = feed[k - 1]
+    assert np.min(np.linalg.norm(centres - before, axis=1)) < 1e-9
+    assert np.isclose(abs(feed[k][0] - before[0]), 0.5 / 5) or np.isclose(abs(feed[k][1] - before[1]), 0.5 / 4)

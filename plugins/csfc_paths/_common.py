@@ -299,6 +299,34 @@ def carry_on_node_end(request: PathRequest, chain: Chain) -> Chain:
     return Chain(uv=np.vstack([uv, q[None]]), cells=cells)
 
 
+def carry_on_reversals(request: PathRequest, chain: Chain) -> tuple[Chain, int]:
+    """A chain of cell centres carried on, at each turn sharper than 90 degrees, to the edge of
+    the cell it turns in (no further than the region), and back.
+
+    The tool cuts behind or around its contact point, not ahead of it. A turn of up to 90 degrees
+    sweeps the part of the cell ahead of the turn with the next segment's strip; a sharper one
+    turns back and leaves it to nobody, like a track that stops there. Returns the chain and the
+    number of points added.
+    """
+    uv = np.asarray(chain.uv, float)
+    if chain.cells is None or len(uv) < 3:
+        return chain, 0
+    cells = np.asarray(chain.cells, np.int64)
+    d = np.diff(uv, axis=0)
+    sharp = np.flatnonzero(np.einsum("ij,ij->i", d[:-1], d[1:]) < 0) + 1
+    at, points = [], []
+    for k in sharp.tolist():
+        if cells[k, 0] < 0:
+            continue
+        q = _end_point(request, uv[k], cells[k], uv[k - 1])
+        if q is not None:
+            at.append(k + 1)
+            points.append(q)
+    if not at:
+        return chain, 0
+    return Chain(uv=np.insert(uv, at, points, axis=0), cells=np.insert(cells, at, [-1, -1], axis=0)), len(at)
+
+
 # ---------------------------------------------------------------- assembling
 def _unit(x: FloatArray) -> tuple[FloatArray, BoolArray]:
     norm = np.linalg.norm(x, axis=-1, keepdims=True)

@@ -44,7 +44,7 @@ from csfc_core.contracts.interfaces import PathRequest, PathStrategy
 from csfc_core.contracts.model import Grid, Toolpath
 from csfc_core.contracts.schema import BOOLEAN, INTEGER, Option, Schema
 
-from ._common import Chain, assemble, cell_steps_on_surface, read_options, require_active, runs
+from ._common import Chain, assemble, carry_on_reversals, cell_steps_on_surface, read_options, require_active, runs
 from .linking import SAFE_HEIGHT
 
 #: Corner k of a square at offset CORNER[k] (counter-clockwise from (0, 0)).
@@ -241,6 +241,60 @@ def items_adjacent(active, x, y, h) -> np.ndarray:
     return touch & (same | cell_steps_on_surface(active, ca, cb))
 
 
+def square_diagonals(active, x, y, h) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Items with each diagonal step of the curve turned into two sides of a square.
+
+    Gilbert's curve on an odd-sized rectangle has a diagonal step (and refining its two cells
+    keeps a shorter one). The tool arriving at the first of the two cells then turns back by
+    135 degrees: nothing cuts the part of that cell ahead of its contact point, and a flat end
+    left 1.25 h there on a concave cylinder. Going round the corner through the centre of a
+    neighbouring (sub-)cell, the one that retraces neither the arrival nor the departure, makes
+    the turns 90 degrees and cuts it. Only items at corner contact (not overlapping sides) are changed, and
+    only through an active cell. Returns the items and the number of corners added.
+    """
+    if len(x) < 2:
+        return x, y, h, 0
+    eps = 1e-9
+    xc, yc = x + h / 2, y + h / 2
+    ox = np.minimum(x[:-1] + h[:-1], x[1:] + h[1:]) - np.maximum(x[:-1], x[1:])
+    oy = np.minimum(y[:-1] + h[:-1], y[1:] + h[1:]) - np.maximum(y[:-1], y[1:])
+    diagonal = np.flatnonzero((np.abs(ox) < eps) & (np.abs(oy) < eps))
+    if len(diagonal) == 0:
+        return x, y, h, 0
+    n, m = active.shape
+    inserts: list[tuple[int, float, float, float]] = []
+    for k in diagonal.tolist():
+        a, b = np.array([xc[k], yc[k]]), np.array([xc[k + 1], yc[k + 1]])
+        s = float(min(h[k], h[k + 1]))
+        sx, sy = np.sign(b - a)
+        # the corner's centre, a step of the smaller item from a towards b along one axis
+        options = [a + [sx * s, 0.0], a + [0.0, sy * s]] if h[k] <= h[k + 1] else [b - [sx * s, 0.0], b - [0.0, sy * s]]
+        arrival = a - np.array([xc[k - 1], yc[k - 1]]) if k > 0 else None
+        departure = np.array([xc[k + 2], yc[k + 2]]) - b if k + 2 < len(x) else None
+
+        def fits(c) -> bool:
+            i, j = int(np.floor(c[0])), int(np.floor(c[1]))
+            return 0 <= i < n and 0 <= j < m and bool(active[i, j])
+
+        def retraces(c) -> bool:
+            back = arrival is not None and np.dot(c - a, arrival) < -eps
+            forth = departure is not None and np.dot(b - c, departure) < -eps
+            return bool(back or forth)
+
+        # Stable sort: the first option that retraces neither end. Where both do (a Z: arrival and
+        # departure parallel), the turn back that is left is carried on by carry_on_reversals.
+        good = [c for c in options if fits(c)]
+        good.sort(key=retraces)
+        if good:
+            c = good[0]
+            inserts.append((k + 1, c[0] - s / 2, c[1] - s / 2, s))
+    if not inserts:
+        return x, y, h, 0
+    at = np.array([i for i, *_ in inserts])
+    vals = np.array([v for _, *v in inserts])
+    return np.insert(x, at, vals[:, 0]), np.insert(y, at, vals[:, 1]), np.insert(h, at, vals[:, 2]), len(inserts)
+
+
 def hilbert_items(grid: Grid, strip, refine: bool = True, max_depth: int = 3):
     """The ordered squares of the (refined) curve over the grid's active cells.
 
@@ -268,8 +322,10 @@ def hilbert_items(grid: Grid, strip, refine: bool = True, max_depth: int = 3):
                 levels.append(int(child.sum()))
                 need = np.zeros(len(x), bool)
                 need[child] = too_wide(grid, strip, x[child], y[child], h[child])
+    x, y, h, corners = square_diagonals(active, x, y, h)
     info = {
         "base_curve": curve,
+        "diagonal_corners": corners,
         "base_cells": int(len(cells)),
         "items": int(len(x)),
         "refinement_levels": len(levels),
@@ -314,6 +370,10 @@ class HilbertStrategy(PathStrategy):
         uv = grid_uv(grid, xc, yc)
         base = np.column_stack([np.floor(xc), np.floor(yc)]).astype(np.int64)
         ok = items_adjacent(active, x, y, h)
-        chains = [Chain(uv=uv[a:b], cells=base[a:b]) for a, b in runs(ok)]
+        chains, info["reversal_points"] = [], 0
+        for a, b in runs(ok):
+            chain, added = carry_on_reversals(request, Chain(uv=uv[a:b], cells=base[a:b]))
+            chains.append(chain)
+            info["reversal_points"] += added
         request.progress(2, 2, "hilbert: done")
         return assemble(request, chains, strategy=self.name, safe_height=opts["safe_height"], info=info)
