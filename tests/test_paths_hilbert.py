@@ -149,7 +149,8 @@ def test_diagonal_steps_go_round_a_corner(shape):
     x, y = cells[:, 0].astype(float), cells[:, 1].astype(float)
     h = np.ones(len(x))
     active = np.ones(shape, bool)
-    x2, y2, h2, added = square_diagonals(active, x, y, h)
+    x2, y2, h2, turn_back = square_diagonals(active, x, y, h)
+    added = len(x2) - len(x)
     diagonals = int((np.abs(np.diff(x)) + np.abs(np.diff(y)) == 2).sum())
     assert added == diagonals
     step = np.abs(np.diff(x2)) + np.abs(np.diff(y2))
@@ -166,7 +167,8 @@ def test_diagonal_steps_go_round_a_corner(shape):
         for k in np.flatnonzero(np.abs(dc).sum(axis=1) == 2)
         if 0 < k < len(dc) - 1 and np.array_equal(dc[k - 1], dc[k + 1])
     )
-    assert back.sum() == zs
+    assert back.sum() == zs == turn_back.sum()
+    assert np.array_equal(np.flatnonzero(back) + 1, np.flatnonzero(turn_back))
     # the cells visited are the curve's, once each, plus one per corner
     assert len(P) == len(cells) + added
     assert len(np.unique(P[:, 0] * 100 + P[:, 1])) == len(cells)
@@ -175,10 +177,10 @@ def test_diagonal_steps_go_round_a_corner(shape):
 def test_diagonal_corner_needs_an_active_cell():
     x, y, h = np.array([0.0, 1.0]), np.array([0.0, 1.0]), np.ones(2)
     active = np.array([[True, False], [False, True]])
-    assert square_diagonals(active, x, y, h)[3] == 0  # both corner cells are holes: left to the linking
+    assert len(square_diagonals(active, x, y, h)[0]) == 2  # both corner cells are holes: left to the linking
     active[1, 0] = True
-    x2, y2, _, added = square_diagonals(active, x, y, h)
-    assert added == 1 and (x2[1], y2[1]) == (1.0, 0.0)
+    x2, y2, _, _ = square_diagonals(active, x, y, h)
+    assert len(x2) == 3 and (x2[1], y2[1]) == (1.0, 0.0)
 
 
 def test_turns_back_are_carried_on_to_the_cell_edge():

@@ -299,21 +299,23 @@ def carry_on_node_end(request: PathRequest, chain: Chain) -> Chain:
     return Chain(uv=np.vstack([uv, q[None]]), cells=cells)
 
 
-def carry_on_reversals(request: PathRequest, chain: Chain) -> tuple[Chain, int]:
-    """A chain of cell centres carried on, at each turn sharper than 90 degrees, to the edge of
-    the cell it turns in (no further than the region), and back.
+def carry_on_reversals(request: PathRequest, chain: Chain, where: BoolArray) -> tuple[Chain, int]:
+    """A chain of cell centres carried on, at each of the points ``where`` that turns sharper
+    than 90 degrees, to the edge of the cell it turns in (no further than the region), and back.
 
     The tool cuts behind or around its contact point, not ahead of it. A turn of up to 90 degrees
     sweeps the part of the cell ahead of the turn with the next segment's strip; a sharper one
-    turns back and leaves it to nobody, like a track that stops there. Returns the chain and the
-    number of points added.
+    turns back and leaves it to nobody, like a track that stops there. (Only where the caller
+    knows the neighbouring tracks do not reach it: between cells of unequal size the centres
+    turn by more than 90 degrees with finer tracks all round.) Returns the chain and the number
+    of points added.
     """
     uv = np.asarray(chain.uv, float)
     if chain.cells is None or len(uv) < 3:
         return chain, 0
     cells = np.asarray(chain.cells, np.int64)
     d = np.diff(uv, axis=0)
-    sharp = np.flatnonzero(np.einsum("ij,ij->i", d[:-1], d[1:]) < 0) + 1
+    sharp = np.flatnonzero((np.einsum("ij,ij->i", d[:-1], d[1:]) < 0) & np.asarray(where, bool)[1:-1]) + 1
     at, points = [], []
     for k in sharp.tolist():
         if cells[k, 0] < 0:

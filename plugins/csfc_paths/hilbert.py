@@ -241,7 +241,7 @@ def items_adjacent(active, x, y, h) -> np.ndarray:
     return touch & (same | cell_steps_on_surface(active, ca, cb))
 
 
-def square_diagonals(active, x, y, h) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def square_diagonals(active, x, y, h) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Items with each diagonal step of the curve turned into two sides of a square.
 
     Gilbert's curve on an odd-sized rectangle has a diagonal step (and refining its two cells
@@ -249,20 +249,23 @@ def square_diagonals(active, x, y, h) -> tuple[np.ndarray, np.ndarray, np.ndarra
     135 degrees: nothing cuts the part of that cell ahead of its contact point, and a flat end
     left 1.25 h there on a concave cylinder. Going round the corner through the centre of a
     neighbouring (sub-)cell, the one that retraces neither the arrival nor the departure, makes
-    the turns 90 degrees and cuts it. Only items at corner contact (not overlapping sides) are changed, and
-    only through an active cell. Returns the items and the number of corners added.
+    the turns 90 degrees and cuts it. Only items at corner contact (not overlapping sides) are
+    changed, and only through an active cell. Where both corners retrace (a Z: arrival and
+    departure parallel) one turn back is left, and marked. Returns the items and, per item, True
+    where the path turns back there (an item with a corner added before or after it).
     """
     if len(x) < 2:
-        return x, y, h, 0
+        return x, y, h, np.zeros(len(x), bool)
     eps = 1e-9
     xc, yc = x + h / 2, y + h / 2
     ox = np.minimum(x[:-1] + h[:-1], x[1:] + h[1:]) - np.maximum(x[:-1], x[1:])
     oy = np.minimum(y[:-1] + h[:-1], y[1:] + h[1:]) - np.maximum(y[:-1], y[1:])
     diagonal = np.flatnonzero((np.abs(ox) < eps) & (np.abs(oy) < eps))
     if len(diagonal) == 0:
-        return x, y, h, 0
+        return x, y, h, np.zeros(len(x), bool)
     n, m = active.shape
     inserts: list[tuple[int, float, float, float]] = []
+    back_at: list[int] = []  # items (old numbering) where the path turns back
     for k in diagonal.tolist():
         a, b = np.array([xc[k], yc[k]]), np.array([xc[k + 1], yc[k + 1]])
         s = float(min(h[k], h[k + 1]))
@@ -276,23 +279,27 @@ def square_diagonals(active, x, y, h) -> tuple[np.ndarray, np.ndarray, np.ndarra
             i, j = int(np.floor(c[0])), int(np.floor(c[1]))
             return 0 <= i < n and 0 <= j < m and bool(active[i, j])
 
-        def retraces(c) -> bool:
-            back = arrival is not None and np.dot(c - a, arrival) < -eps
-            forth = departure is not None and np.dot(b - c, departure) < -eps
-            return bool(back or forth)
+        def back(c) -> bool:
+            return arrival is not None and bool(np.dot(c - a, arrival) < -eps)
 
-        # Stable sort: the first option that retraces neither end. Where both do (a Z: arrival and
-        # departure parallel), the turn back that is left is carried on by carry_on_reversals.
+        def forth(c) -> bool:
+            return departure is not None and bool(np.dot(b - c, departure) < -eps)
+
+        # Stable sort: the first option that retraces neither end.
         good = [c for c in options if fits(c)]
-        good.sort(key=retraces)
+        good.sort(key=lambda c: back(c) or forth(c))
         if good:
             c = good[0]
             inserts.append((k + 1, c[0] - s / 2, c[1] - s / 2, s))
+            back_at += [k] if back(c) else [k + 1] if forth(c) else []
+    turn_back = np.zeros(len(x), bool)
+    turn_back[back_at] = True
     if not inserts:
-        return x, y, h, 0
+        return x, y, h, turn_back
     at = np.array([i for i, *_ in inserts])
     vals = np.array([v for _, *v in inserts])
-    return np.insert(x, at, vals[:, 0]), np.insert(y, at, vals[:, 1]), np.insert(h, at, vals[:, 2]), len(inserts)
+    xs, ys, hs = (np.insert(arr, at, vals[:, c]) for c, arr in enumerate((x, y, h)))
+    return xs, ys, hs, np.insert(turn_back, at, False)
 
 
 def hilbert_items(grid: Grid, strip, refine: bool = True, max_depth: int = 3):
@@ -322,10 +329,8 @@ def hilbert_items(grid: Grid, strip, refine: bool = True, max_depth: int = 3):
                 levels.append(int(child.sum()))
                 need = np.zeros(len(x), bool)
                 need[child] = too_wide(grid, strip, x[child], y[child], h[child])
-    x, y, h, corners = square_diagonals(active, x, y, h)
     info = {
         "base_curve": curve,
-        "diagonal_corners": corners,
         "base_cells": int(len(cells)),
         "items": int(len(x)),
         "refinement_levels": len(levels),
@@ -365,6 +370,9 @@ class HilbertStrategy(PathStrategy):
         active = require_active(grid, request.source)
         request.progress(0, 2, "hilbert: curve and refinement")
         x, y, h, info = hilbert_items(grid, request.strip, opts["refine"], opts["max_depth"])
+        n_items = len(x)
+        x, y, h, turn_back = square_diagonals(active, x, y, h)
+        info["diagonal_corners"] = len(x) - n_items
         request.progress(1, 2, "hilbert: linking")
         xc, yc = x + h / 2, y + h / 2
         uv = grid_uv(grid, xc, yc)
@@ -372,7 +380,7 @@ class HilbertStrategy(PathStrategy):
         ok = items_adjacent(active, x, y, h)
         chains, info["reversal_points"] = [], 0
         for a, b in runs(ok):
-            chain, added = carry_on_reversals(request, Chain(uv=uv[a:b], cells=base[a:b]))
+            chain, added = carry_on_reversals(request, Chain(uv=uv[a:b], cells=base[a:b]), turn_back[a:b])
             chains.append(chain)
             info["reversal_points"] += added
         request.progress(2, 2, "hilbert: done")
