@@ -66,6 +66,8 @@ MODULES: dict[str, list[str]] = {
     # The verifier: the last check before a program runs.
     "plugins/csfc_verify/verifier.py": VERIFY_TESTS,
     "plugins/csfc_verify/nbuffer.py": VERIFY_TESTS,
+    "plugins/csfc_verify/pair_search.py": ["tests/test_verify_kernels.py", *VERIFY_TESTS],
+    "plugins/csfc_verify/line_kernel.py": ["tests/test_verify_kernels.py", "tests/test_verify_motion.py", *VERIFY_TESTS],
     "csfc_core/stages/tool_solid.py": ["tests/test_verify_solid.py", "tests/test_verify_nbuffer.py",
                                        "tests/test_strip_swept.py"],
     # Cover-and-merge: a vertex left out is an area left uncut.

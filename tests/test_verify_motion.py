@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from csfc_core.contracts.model import MoveKind
-from csfc_verify.nbuffer import _LinesOnMoves
+from csfc_verify.line_kernel import move_coefficients, move_products
 from csfc_verify.motion import interpolate, slerp, sub_poses
 from csfc_core.stages.tool_solid import _dot
 
@@ -81,9 +81,13 @@ def test_move_polynomials_match_direct_products():
     seg = rng.integers(0, len(poses) - 1, size=50)
     p = poses.tips[seg] + rng.normal(size=(50, 3))
     n = _unit(rng.normal(size=(50, 3)))
-    lines = _LinesOnMoves(p, n, poses, seg)
     tau = rng.uniform(0, 1, size=50)
     tip, axis = interpolate(poses, seg, tau)
     d = p - tip
-    for got, want in zip(lines.products(tau), (_dot(d, axis), _dot(n, axis), _dot(d, n), _dot(d, d))):
-        np.testing.assert_allclose(got, want, atol=1e-10)
+    want = np.column_stack([_dot(d, axis), _dot(n, axis), _dot(d, n), _dot(d, d)])
+    T, A = poses.tips, poses.axes
+    got = np.array([
+        move_products(move_coefficients(p[q], n[q], T[seg[q]], A[seg[q]], T[seg[q] + 1], A[seg[q] + 1]), tau[q])
+        for q in range(50)
+    ])
+    np.testing.assert_allclose(got, want, atol=1e-10)

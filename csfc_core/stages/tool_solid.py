@@ -108,7 +108,7 @@ def quadratic_interval(A: FloatArray, B: FloatArray, C: FloatArray) -> tuple[Flo
 
 def slab_interval(z0: FloatArray, za: FloatArray, z_lo: float, z_hi: float) -> tuple[FloatArray, FloatArray]:
     """``{s : z_lo <= z0 + s za <= z_hi}`` as ``(lo, hi)``."""
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # |za| < 1e-15 is handled below
         inv = 1.0 / za
         s1 = (z_lo - z0) * inv
         s2 = (z_hi - z0) * inv
