@@ -6,7 +6,8 @@ Base curve. On a ``2^k x 2^k`` grid of cells it is the classic Hilbert curve
 Hilbert curve of Červený (the "gilbert" algorithm, 2018, BSD-2-Clause): for
 any rectangle consecutive cells are neighbours except for at most one
 diagonal step, which is better for machining than embedding the grid in the
-next power of two (whose skipped cells would cost many retracts). Inactive
+next power of two (whose skipped cells would cost many retracts); the path
+goes round that step's corner (:func:`square_diagonals`). Inactive
 cells are skipped; where that breaks the curve the pieces are joined by a
 move on the surface when adjacent, else by retract, rapid and plunge.
 
@@ -252,7 +253,7 @@ def square_diagonals(active, x, y, h) -> tuple[np.ndarray, np.ndarray, np.ndarra
     the turns 90 degrees and cuts it. Only items at corner contact (not overlapping sides) are
     changed, and only through an active cell. Where both corners retrace (a Z: arrival and
     departure parallel) one turn back is left, and marked. Returns the items and, per item, True
-    where the path turns back there (an item with a corner added before or after it).
+    where the path still turns back (one item per Z).
     """
     if len(x) < 2:
         return x, y, h, np.zeros(len(x), bool)
