@@ -11,7 +11,7 @@ its refinement on the continuous motion.
 2. the smallest entry within the examined window, and the first pose that gives it;
 3. the local minima along the motion within ``step`` of it, each refined by golden-section
    search on the moves either side (tip linear, axis the normalised lerp, as
-   :class:`csfc_verify.nbuffer._LinesOnMoves`).
+   :func:`csfc_verify.motion.interpolate`).
 
 Written as numpy it made and gathered arrays of every pair several times over; here each pair is
 a few dozen flops in registers. ``error_model="numpy"``: a division by zero gives an infinity or
@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from ._numba import njit
 
 #: Cutter shapes (:attr:`ToolSolid.shape`).
@@ -35,7 +36,7 @@ _PARALLEL = 1e-12
 _NEWTON_STEPS = 40
 _NEWTON_TOL = 1e-10
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
-#: As :data:`csfc_verify.nbuffer._PLATEAU`.
+#: Differences of entry parameters below this (mm) are rounding, not shape.
 _PLATEAU = 1e-9
 
 _jit = njit(cache=True, nogil=True, error_model="numpy")
