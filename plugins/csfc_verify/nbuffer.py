@@ -147,16 +147,6 @@ class MaterialModel:
         self._tips = np.ascontiguousarray(poses.tips, dtype=np.float64)
         self._axes = np.ascontiguousarray(poses.axes, dtype=np.float64)
 
-    # -- one line against one pose per row -----------------------------------
-    def entry(self, p: FloatArray, n: FloatArray, tip: FloatArray, axis: FloatArray) -> FloatArray:
-        """Entry parameter of each line into each tool, +inf where the tool
-        does not meet the examined window of the line."""
-        return self._windowed(*self.solid.line_interval(p, n, tip, axis))
-
-    def _windowed(self, s_in: FloatArray, s_out: FloatArray) -> FloatArray:
-        ok = (s_in <= s_out) & (s_in <= self.window.cap) & (s_out >= -self.window.depth)
-        return np.where(ok, s_in, np.inf)
-
     # -- many samples ------------------------------------------------------
     def remaining(self, P: FloatArray, N: FloatArray, chunk: int = 2048, progress=None, threads: int | None = None) -> Remaining:
         """``s*`` at the samples ``P`` with unit normals ``N`` (each (n, 3)).
