@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from csfc_core.stages.batches import in_chunks
 from csfc_core.stages.gouge_probe import POSE_SHARE, GougeProbe
+from csfc_core.stages.lattice_lookup import interpolate
 from csfc_core.stages.swept_strip import tangent_frame
 
 FloatArray = NDArray[np.float64]
@@ -100,21 +101,9 @@ class GougeFreeLead:
         table = self.table.max(axis=-1, keepdims=True) if theta is None else self.table
         u, v, theta = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float),
                                           np.asarray(0.0 if theta is None else theta, float))
-        shape, u, v, theta = u.shape, u.ravel(), v.ravel(), theta.ravel()
-        nu, nv, nd = table.shape
-        i = np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, nu - 2)
-        j = np.clip(np.searchsorted(self.v, v, side="right") - 1, 0, nv - 2)
-        wu = np.clip((u - self.u[i]) / (self.u[i + 1] - self.u[i]), 0.0, 1.0)
-        wv = np.clip((v - self.v[j]) / (self.v[j + 1] - self.v[j]), 0.0, 1.0)
-        x = np.mod(np.nan_to_num(theta), 2.0 * np.pi) / (2.0 * np.pi / nd)
-        b0 = np.floor(x).astype(int) % nd
-        b1 = (b0 + 1) % nd
-        wb = x - np.floor(x)
-        out = np.zeros(u.shape)
-        for di, fu in ((0, 1.0 - wu), (1, wu)):
-            for dj, fv in ((0, 1.0 - wv), (1, wv)):
-                out += fu * fv * ((1.0 - wb) * table[i + di, j + dj, b0] + wb * table[i + di, j + dj, b1])
-        return np.where(np.isfinite(u) & np.isfinite(v), out, 0.0).reshape(shape)
+        # A NaN feed angle reads bin 0; a point off the domain gets no lead (0).
+        out = interpolate(table, self.u, self.v, 2.0 * np.pi, u.ravel(), v.ravel(), np.nan_to_num(theta).ravel(), 0.0)
+        return out.reshape(u.shape)
 
     def summary(self) -> dict:
         """For report.json: how many nodes were checked, how many needed more than ``lam_min``."""

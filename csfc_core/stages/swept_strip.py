@@ -52,6 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from csfc_core.contracts.geometry import uv_step
 from csfc_core.stages.batches import in_chunks
+from csfc_core.stages.lattice_lookup import interpolate
 from csfc_core.stages.tool_solid import ToolSolid
 
 FloatArray = NDArray[np.float64]
@@ -298,22 +299,8 @@ class SweptCorrection:
     def __call__(self, u: FloatArray, v: FloatArray, theta: FloatArray) -> FloatArray:
         """The factor (<= 1) at parameters ``(u, v)`` for feed angles ``theta`` (rad)."""
         u, v, theta = (np.asarray(a, float).ravel() for a in (u, v, theta))
-        nu, nv = len(self.u), len(self.v)
-        i = np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, nu - 2)
-        j = np.clip(np.searchsorted(self.v, v, side="right") - 1, 0, nv - 2)
-        x = np.mod(theta, np.pi) / (np.pi / BINS)
-        b0 = np.floor(x).astype(int) % BINS
-        b1 = (b0 + 1) % BINS
-        wb = x - np.floor(x)
-        wu = np.clip((u - self.u[i]) / (self.u[i + 1] - self.u[i]), 0.0, 1.0)
-        wv = np.clip((v - self.v[j]) / (self.v[j + 1] - self.v[j]), 0.0, 1.0)
-        out = np.zeros(u.shape)
-        for di, fu in ((0, 1.0 - wu), (1, wu)):
-            for dj, fv in ((0, 1.0 - wv), (1, wv)):
-                r0 = self.table[i + di, j + dj, b0]
-                r1 = self.table[i + di, j + dj, b1]
-                out += fu * fv * ((1.0 - wb) * r0 + wb * r1)
-        return np.where(np.isfinite(out), out, 1.0)
+        # Where nothing is known (off the domain, no direction) the strip is not narrowed.
+        return interpolate(self.table, self.u, self.v, np.pi, u, v, theta, 1.0)
 
 
 def facing_ratio(strip, u: FloatArray, v: FloatArray, theta: FloatArray) -> FloatArray:

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from ._numba import njit
+from csfc_core.stages._numba import njit
 
 #: Cutter shapes (:attr:`ToolSolid.shape`).
 FLAT, BALL, BULL = 0, 1, 2

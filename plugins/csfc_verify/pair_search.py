@@ -31,7 +31,7 @@ Two upright poses 1 mm apart; a sample 2 mm from the first is within ``lateral =
 from __future__ import annotations
 
 import numpy as np
-from ._numba import njit
+from csfc_core.stages._numba import njit
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
