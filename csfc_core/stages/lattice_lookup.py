@@ -50,7 +50,7 @@ def interpolate(table: FloatArray, u_nodes: FloatArray, v_nodes: FloatArray, per
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _cell(nodes, x):  # pragma: no cover - compiled
     """Index ``i`` of the lattice interval ``[nodes[i], nodes[i + 1]]`` for ``x``, clamped to the
     lattice (numpy's ``searchsorted(side="right") - 1``, clipped), and the weight of its end."""
@@ -66,7 +66,7 @@ def _cell(nodes, x):  # pragma: no cover - compiled
     return i, min(max(w, 0.0), 1.0)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _interpolate(table, u_nodes, v_nodes, period, u, v, theta, fill, out):  # pragma: no cover - compiled
     nd = table.shape[2]
     for p in range(len(u)):
