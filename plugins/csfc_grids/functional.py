@@ -20,8 +20,10 @@ An optional Brackbill–Saltzman volume term ``¼ lam Σ_k w_k (J_k / A)^2``
 (per node weight ``w``, reference area ``A``) turns the functional into the
 adaptive Winslow functional used by the ``winslow`` generator.
 
-Everything is vectorised over cells with numpy slicing: a gradient costs a
-few dozen array operations on arrays of the cell count (linear in the size).
+The value is vectorised over cells with numpy slicing; the gradient and the
+Hessian's node blocks, which the minimiser asks for far more often, are
+compiled loops over the cells (:mod:`csfc_grids.functional_kernel`). Both are
+linear in the size.
 
 Examples
 --------
@@ -46,6 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from . import functional_kernel as kernel
+
 FloatArray = NDArray[np.float64]
 
 #: Node offsets (di, dj) inside a cell of its corners 00, 10, 11, 01.
@@ -64,6 +68,14 @@ ROLES = (
     ((2, 1, 1), (3, -1, 0), (1, 0, -1)),
     ((3, -1, 1), (2, 1, 0), (0, 0, -1)),
 )
+
+
+#: The same tables as arrays, for the compiled gradient and Hessians
+#: (:mod:`csfc_grids.functional_kernel`): each triangle's xi- and eta-edge, and its
+#: nodes' roles as (di, dj, alpha, beta).
+_TOP = np.array([t[1] for t in TRIANGLES], np.int64)
+_RIGHT = np.array([t[2] for t in TRIANGLES], np.int64)
+_ROLES = np.array([[(*CORNERS[corner], alpha, beta) for corner, alpha, beta in roles] for roles in ROLES], np.int64)
 
 
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -196,6 +208,12 @@ class GridFunctional:
             w = np.asarray(volume_weight, float)
             scale = volume_scale / reference_area**2
             self._vol = [cw * scale * w[node_slice(self.shape, TRIANGLES[k][0])] for k in range(4)]
+        # The same per-triangle terms stacked for the compiled kernels (G = I where no metric).
+        cells = (self.shape[0] - 1, self.shape[1] - 1)
+        identity = (np.ones(cells), np.zeros(cells), np.ones(cells))
+        self._c_all = np.ascontiguousarray(np.stack([np.broadcast_to(c, cells) for c in self._c]))
+        self._g_all = np.ascontiguousarray(np.stack([np.stack(identity if g is None else g) for g in self._g]))
+        self._vol_all = np.ascontiguousarray(np.stack(self._vol)) if self._vol is not None else np.zeros((4,) + cells)
 
     @classmethod
     def winslow(cls, shape: tuple[int, int]) -> "GridFunctional":
@@ -242,42 +260,12 @@ class GridFunctional:
         return float(self.cell_energies(P).sum())
 
     def value_and_gradient(self, P: FloatArray) -> tuple[float, FloatArray | None]:
-        """``(I_h, dI_h/dP)``; ``(inf, None)`` when any corner Jacobian is <= 0."""
-        nx, ny = self.shape
-        gXx, gXy = np.zeros((nx - 1, ny)), np.zeros((nx - 1, ny))
-        gYx, gYy = np.zeros((nx, ny - 1)), np.zeros((nx, ny - 1))
-        total = 0.0
-        for k, ax, ay, bx, by, J, N, Gax, Gay, Gbx, Gby in self._triangles(P):
-            _, top, right = TRIANGLES[k]
-            if not np.all(J > 0):
-                return np.inf, None
-            inv = self._c[k] / J
-            F = N * inv
-            total += float(F.sum())
-            # dF/da = 2 c G a / J - (F / J) dJ/da with dJ/da = (b_y, -b_x), dJ/db = (-a_y, a_x).
-            q = F / J
-            if self._vol is not None:
-                vJ = self._vol[k] * J
-                total += float((vJ * J).sum())
-                q -= 2.0 * vJ
-            inv *= 2.0
-            sx = slice(1, None) if top else slice(None, -1)
-            sy = slice(1, None) if right else slice(None, -1)
-            gXx[:, sx] += inv * Gax - q * by
-            gXy[:, sx] += inv * Gay + q * bx
-            gYx[sy, :] += inv * Gbx + q * ay
-            gYy[sy, :] += inv * Gby - q * ax
+        """``(I_h, dI_h/dP)``; ``(inf, None)`` when any corner Jacobian is <= 0 (compiled:
+        :mod:`csfc_grids.functional_kernel`)."""
         grad = np.zeros(P.shape)
-        gx, gy = grad[..., 0], grad[..., 1]
-        gx[1:, :] += gXx
-        gx[:-1, :] -= gXx
-        gx[:, 1:] += gYx
-        gx[:, :-1] -= gYx
-        gy[1:, :] += gXy
-        gy[:-1, :] -= gXy
-        gy[:, 1:] += gYy
-        gy[:, :-1] -= gYy
-        return total, grad
+        total, ok = kernel.value_and_gradient(np.ascontiguousarray(P, np.float64), self._c_all, self._g_all,
+                                              self._vol_all, self._vol is not None, _TOP, _RIGHT, grad)
+        return (float(total), grad) if ok else (np.inf, None)
 
     def node_hessians(self, P: FloatArray) -> FloatArray:
         """The 2x2 diagonal blocks ``d^2 I_h / dP_n^2`` per node, shape (nx, ny, 2, 2).
@@ -286,28 +274,9 @@ class GridFunctional:
         triangles that contain it), which is convex where all ``J_k > 0``
         (quadratic over linear), so the blocks are positive definite there.
         """
-        nx, ny = self.shape
-        hxx, hxy, hyy = np.zeros((nx, ny)), np.zeros((nx, ny)), np.zeros((nx, ny))
-        for k, ax, ay, bx, by, J, N, Gax, Gay, Gbx, Gby in self._triangles(P):
-            c = self._c[k]
-            g = self._g[k]
-            g11, g12, g22 = (1.0, 0.0, 1.0) if g is None else g
-            invJ = 1.0 / J
-            cJ = c * invJ
-            cJ2 = cJ * invJ
-            cNJ3 = 2.0 * N * cJ2 * invJ
-            vol2 = 2.0 * self._vol[k] if self._vol is not None else None
-            for corner, alpha, beta in ROLES[k]:
-                dNx, dNy = 2.0 * (alpha * Gax + beta * Gbx), 2.0 * (alpha * Gay + beta * Gby)
-                dJx, dJy = alpha * by - beta * ay, -alpha * bx + beta * ax
-                s = 2.0 * (alpha * alpha + beta * beta) * cJ
-                w = cNJ3 if vol2 is None else cNJ3 + vol2
-                sl = node_slice(self.shape, corner)
-                hxx[sl] += s * g11 - 2.0 * cJ2 * dNx * dJx + w * dJx * dJx
-                hxy[sl] += s * g12 - cJ2 * (dNx * dJy + dNy * dJx) + w * dJx * dJy
-                hyy[sl] += s * g22 - 2.0 * cJ2 * dNy * dJy + w * dJy * dJy
-        H = np.empty((nx, ny, 2, 2))
-        H[..., 0, 0], H[..., 0, 1], H[..., 1, 0], H[..., 1, 1] = hxx, hxy, hxy, hyy
+        H = np.zeros(P.shape[:2] + (2, 2))
+        kernel.node_hessians(np.ascontiguousarray(P, np.float64), self._c_all, self._g_all, self._vol_all,
+                             self._vol is not None, _TOP, _RIGHT, _ROLES, H)
         return H
 
 
