@@ -59,10 +59,13 @@ MODULES: dict[str, list[str]] = {
     # Strip models: a width too wide leaves scallops over the tolerance on every part.
     "plugins/csfc_cutters/ball.py": ["tests/test_strip_ball_bull.py"],
     "plugins/csfc_cutters/flat.py": STRIP_TESTS,
+    "plugins/csfc_cutters/flat_kernel.py": STRIP_TESTS,
     "plugins/csfc_cutters/bull.py": ["tests/test_strip_ball_bull.py", *BULL_BRUTE_FORCE],
     "plugins/csfc_cutters/_common.py": [*STRIP_TESTS, *BULL_BRUTE_FORCE],
     # The swept strip narrows the spacing where the local model is too wide.
     "csfc_core/stages/swept_strip.py": ["tests/test_strip_swept.py"],
+    "csfc_core/stages/lattice_lookup.py": ["tests/test_lattice_lookup.py", "tests/test_strip_swept.py",
+                                           "tests/test_gouge_free_lead.py"],
     # The verifier: the last check before a program runs.
     "plugins/csfc_verify/verifier.py": VERIFY_TESTS,
     "plugins/csfc_verify/nbuffer.py": VERIFY_TESTS,
