@@ -13,6 +13,7 @@ cylinder, and the plates with one island of ``tests/test_coverage_holes.py``) an
 
 Run: ``python benchmarks/coverage.py [--jobs unimodal,pocket,blade,plane,cylinder,plate-round,plate-sharp]
 [--strategies zigzag,csfc,...]`` (the examples take about a minute each per strategy on 2 cores).
+A job file of ``benchmarks/jobs/`` is named by its stem (``--jobs ripples_ball``).
 Prints one JSON object; the goal is 0 uncut and <= 1.1 h in the band and the inner zone everywhere.
 
 ``--matrix`` runs issue 12's test matrix instead (the jobs of ``tests/test_coverage_trimmed.py``):
@@ -45,6 +46,8 @@ STRATEGIES = trimmed.STRATEGIES  # every built-in strategy, iso-scallop included
 TEST_JOBS = {"plane": "plane-zigzag", "cylinder": "cylinder-zigzag"}
 #: A 24 mm plate with one island (tests/test_coverage_holes.py), flat end r = 3 mm.
 PLATES = {"plate-round": "round", "plate-sharp": "sharp"}
+#: The benchmark jobs (``benchmarks/jobs/NAME.toml``) are cells too, by name.
+JOB_FILES = Path(__file__).resolve().parent / "jobs"
 
 
 def _plate(island: str, cutter: str = "flat") -> str:
@@ -61,8 +64,10 @@ def job_texts(registry, names: list[str]) -> dict[str, str]:
             texts[name] = _job_text(*CASES[TEST_JOBS[name]])
         elif name in PLATES:
             texts[name] = _plate(PLATES[name])
+        elif (JOB_FILES / f"{name}.toml").is_file():
+            texts[name] = (JOB_FILES / f"{name}.toml").read_text(encoding="utf-8")
         else:
-            known = sorted(TEST_JOBS) + sorted(PLATES)
+            known = sorted(TEST_JOBS) + sorted(PLATES) + sorted(p.stem for p in JOB_FILES.glob("*.toml"))
             raise SystemExit(f"unknown job {name!r}: examples {registry.names('example')} or {known}")
     return texts
 
