@@ -125,6 +125,20 @@ def test_edges_match_a_dense_scan_with_the_plain_circle_equation(kappa, lead, ti
     assert float(wr) == pytest.approx(er, abs=2e-4)
 
 
+@settings(max_examples=40, deadline=None)
+@given(kappa=st.just(0.0) | st.floats(1e-4, 0.3), lead=st.floats(0.0, 60.0), tilt=st.floats(-60.0, 60.0),
+       h=st.floats(0.005, 0.4))
+def test_edges_match_the_dense_scan_anywhere(kappa, lead, tilt, h):
+    """Any concave or flat section, lead, tilt and tolerance: where the scan stops, the bracket
+    it hands the root finder and the extreme point all decide the edge (a bracket one node off,
+    or the grid's angles shifted, gives another root). The reference writes the circle with
+    R = 1 / kappa, so a curvature below 1e-4 / mm is drawn as 0."""
+    wl, wr = widths(kappa, lead, tilt, h=h)
+    el, er = _independent_edges(kappa, math.radians(lead), math.radians(tilt), h=h)
+    assert float(wl) == pytest.approx(el, abs=2e-4)
+    assert float(wr) == pytest.approx(er, abs=2e-4)
+
+
 def test_a_crossing_just_past_the_extreme_point_is_not_the_edge_in_a_mixed_batch():
     # Lead 1 deg, tilt +-20 deg: the lower arc stays under h = 0.071 (its highest
     # point, the extreme point, is at 0.0703 mm) and the rim crosses h on its upper
