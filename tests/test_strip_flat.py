@@ -126,8 +126,12 @@ def test_edges_match_a_dense_scan_with_the_plain_circle_equation(kappa, lead, ti
 
 
 @settings(max_examples=40, deadline=None)
-@given(kappa=st.just(0.0) | st.floats(1e-4, 0.3), lead=st.floats(0.0, 60.0), tilt=st.floats(-60.0, 60.0),
+@given(kappa=st.just(0.0) | st.floats(1e-4, 0.3), lead=st.floats(0.0, 60.0), tilt=st.floats(-75.0, 75.0),
        h=st.floats(0.005, 0.4))
+@example(kappa=0.0, lead=1.0, tilt=75.0, h=0.071)   # no crossing on the lower arc: scanned to the extreme point
+@example(kappa=0.0, lead=1.0, tilt=-75.0, h=0.071)
+@example(kappa=0.0, lead=1.0, tilt=88.0, h=0.071)   # the right side scans to the grid's last nodes
+@example(kappa=0.05, lead=10.0, tilt=89.0, h=0.1)
 def test_edges_match_the_dense_scan_anywhere(kappa, lead, tilt, h):
     """Any concave or flat section, lead, tilt and tolerance: where the scan stops, the bracket
     it hands the root finder and the extreme point all decide the edge (a bracket one node off,
