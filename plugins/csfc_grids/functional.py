@@ -187,70 +187,48 @@ class GridFunctional:
         self.shape = (int(shape[0]), int(shape[1]))
         cw = 0.25 * (np.ones((self.shape[0] - 1, self.shape[1] - 1)) if cell_weight is None else np.asarray(cell_weight, float))
         self.is_winslow = metric is None
-        # Per triangle: metric components and the factor 1/(4 sqrt(det G)).
-        self._g: list[tuple[FloatArray, FloatArray, FloatArray] | None] = []
-        self._c: list[FloatArray] = []
-        self._vol: list[FloatArray] | None = None
+        # Per triangle k (stacked for the compiled kernels): the metric (g11, g12, g22) frozen at
+        # its corner node (G = I without a metric), the factor 1/(4 sqrt(det G)) and the volume weight.
+        cells = (self.shape[0] - 1, self.shape[1] - 1)
+        self._g = np.empty((4, 3) + cells)
+        self._c = np.empty((4,) + cells)
+        self._vol = np.zeros((4,) + cells)
+        self._has_vol = volume_weight is not None and volume_scale > 0
         for k in range(4):
-            corner = TRIANGLES[k][0]
-            sl = node_slice(self.shape, corner)
+            sl = node_slice(self.shape, TRIANGLES[k][0])
             if metric is None:
-                self._g.append(None)
-                self._c.append(cw)
+                self._g[k] = np.array([1.0, 0.0, 1.0])[:, None, None]
+                self._c[k] = cw
             else:
                 g11, g12, g22 = metric.g11[sl], metric.g12[sl], metric.g22[sl]
                 det = g11 * g22 - g12 * g12
                 if np.any(~(det > 0)) or np.any(~(g11 > 0)):
                     raise ValueError("metric must be positive definite at every node")
-                self._g.append((g11, g12, g22))
-                self._c.append(cw / np.sqrt(det))
-        if volume_weight is not None and volume_scale > 0:
-            w = np.asarray(volume_weight, float)
-            scale = volume_scale / reference_area**2
-            self._vol = [cw * scale * w[node_slice(self.shape, TRIANGLES[k][0])] for k in range(4)]
-        # The same per-triangle terms stacked for the compiled kernels (G = I where no metric).
-        cells = (self.shape[0] - 1, self.shape[1] - 1)
-        identity = (np.ones(cells), np.zeros(cells), np.ones(cells))
-        self._c_all = np.ascontiguousarray(np.stack([np.broadcast_to(c, cells) for c in self._c]))
-        self._g_all = np.ascontiguousarray(np.stack([np.stack(identity if g is None else g) for g in self._g]))
-        self._vol_all = np.ascontiguousarray(np.stack(self._vol)) if self._vol is not None else np.zeros((4,) + cells)
+                self._g[k] = (g11, g12, g22)
+                self._c[k] = cw / np.sqrt(det)
+            if self._has_vol:
+                self._vol[k] = cw * (volume_scale / reference_area**2) * np.asarray(volume_weight, float)[sl]
 
     @classmethod
     def winslow(cls, shape: tuple[int, int]) -> "GridFunctional":
         """The plain discrete Winslow functional (``G = I``)."""
         return cls(shape)
 
-    # ------------------------------------------------------------------ pieces
-    # Everything below works on separate x and y component arrays: that
-    # avoids the (..., 2) temporaries and einsum calls, about 2x faster.
-    def _triangles(self, P: FloatArray):
-        """Per triangle: (k, ax, ay, bx, by, J, N, Gax, Gay, Gbx, Gby)."""
-        X, Y = cell_edges(P)
-        Xx, Xy, Yx, Yy = X[..., 0], X[..., 1], Y[..., 0], Y[..., 1]
-        for k in range(4):
-            _, top, right = TRIANGLES[k]
-            ax, ay = (Xx[:, 1:], Xy[:, 1:]) if top else (Xx[:, :-1], Xy[:, :-1])
-            bx, by = (Yx[1:, :], Yy[1:, :]) if right else (Yx[:-1, :], Yy[:-1, :])
-            J = ax * by - ay * bx
-            g = self._g[k]
-            if g is None:
-                Gax, Gay, Gbx, Gby = ax, ay, bx, by
-            else:
-                g11, g12, g22 = g
-                Gax, Gay = g11 * ax + g12 * ay, g12 * ax + g22 * ay
-                Gbx, Gby = g11 * bx + g12 * by, g12 * bx + g22 * by
-            N = ax * Gax + ay * Gay + bx * Gbx + by * Gby
-            yield k, ax, ay, bx, by, J, N, Gax, Gay, Gbx, Gby
-
     def cell_energies(self, P: FloatArray) -> FloatArray:
         """Each cell's ``¼ Σ_k F_k`` (+inf for a cell with some ``J_k <= 0``)."""
+        X, Y = cell_edges(P)
         E = np.zeros((self.shape[0] - 1, self.shape[1] - 1))
         bad = np.zeros(E.shape, bool)
-        for k, ax, ay, bx, by, J, N, *_ in self._triangles(P):
+        for k in range(4):
+            a, b = triangle_edges(X, Y, k)
+            (ax, ay), (bx, by) = np.moveaxis(a, -1, 0), np.moveaxis(b, -1, 0)
+            J = ax * by - ay * bx
+            g11, g12, g22 = self._g[k]
+            N = ax * (g11 * ax + g12 * ay) + ay * (g12 * ax + g22 * ay) + bx * (g11 * bx + g12 * by) + by * (g12 * bx + g22 * by)
             bad |= ~(J > 0)
             with np.errstate(divide="ignore", invalid="ignore"):
                 E += self._c[k] * N / J
-            if self._vol is not None:
+            if self._has_vol:
                 E += self._vol[k] * J * J
         E[bad] = np.inf
         return E
@@ -263,8 +241,8 @@ class GridFunctional:
         """``(I_h, dI_h/dP)``; ``(inf, None)`` when any corner Jacobian is <= 0 (compiled:
         :mod:`csfc_grids.functional_kernel`)."""
         grad = np.zeros(P.shape)
-        total, ok = kernel.value_and_gradient(np.ascontiguousarray(P, np.float64), self._c_all, self._g_all,
-                                              self._vol_all, self._vol is not None, _TOP, _RIGHT, grad)
+        total, ok = kernel.value_and_gradient(np.ascontiguousarray(P, np.float64), self._c, self._g, self._vol,
+                                              self._has_vol, _TOP, _RIGHT, grad)
         return (float(total), grad) if ok else (np.inf, None)
 
     def node_hessians(self, P: FloatArray) -> FloatArray:
@@ -275,8 +253,8 @@ class GridFunctional:
         (quadratic over linear), so the blocks are positive definite there.
         """
         H = np.zeros(P.shape[:2] + (2, 2))
-        kernel.node_hessians(np.ascontiguousarray(P, np.float64), self._c_all, self._g_all, self._vol_all,
-                             self._vol is not None, _TOP, _RIGHT, _ROLES, H)
+        kernel.node_hessians(np.ascontiguousarray(P, np.float64), self._c, self._g, self._vol, self._has_vol,
+                             _TOP, _RIGHT, _ROLES, H)
         return H
 
 
