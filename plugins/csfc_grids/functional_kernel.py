@@ -27,11 +27,17 @@ __all__ = ["node_hessians", "value_and_gradient"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _edges(P, i, j, top, right):  # pragma: no cover - compiled
-    jt, ir = j + top, i + right
+def _triangle(P, g, i, j, k, top, right):  # pragma: no cover - compiled
+    """Triangle ``k`` of cell ``(i, j)``: its edges ``a``, ``b``, ``J = a x b``, ``G a``, ``G b`` and
+    ``N = a^T G a + b^T G b``."""
+    jt, ir = j + top[k], i + right[k]
     ax, ay = P[i + 1, jt, 0] - P[i, jt, 0], P[i + 1, jt, 1] - P[i, jt, 1]
     bx, by = P[ir, j + 1, 0] - P[ir, j, 0], P[ir, j + 1, 1] - P[ir, j, 1]
-    return ax, ay, bx, by
+    g11, g12, g22 = g[k, 0, i, j], g[k, 1, i, j], g[k, 2, i, j]
+    Gax, Gay = g11 * ax + g12 * ay, g12 * ax + g22 * ay
+    Gbx, Gby = g11 * bx + g12 * by, g12 * bx + g22 * by
+    N = ax * Gax + ay * Gay + bx * Gbx + by * Gby
+    return ax, ay, bx, by, ax * by - ay * bx, Gax, Gay, Gbx, Gby, N
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -40,15 +46,11 @@ def value_and_gradient(P, c, g, vol, has_vol, top, right, grad):  # pragma: no c
     for i in range(P.shape[0] - 1):
         for j in range(P.shape[1] - 1):
             for k in range(4):
-                ax, ay, bx, by = _edges(P, i, j, top[k], right[k])
-                J = ax * by - ay * bx
+                ax, ay, bx, by, J, Gax, Gay, Gbx, Gby, N = _triangle(P, g, i, j, k, top, right)
                 if not J > 0.0:
                     return np.inf, False
-                g11, g12, g22 = g[k, 0, i, j], g[k, 1, i, j], g[k, 2, i, j]
-                Gax, Gay = g11 * ax + g12 * ay, g12 * ax + g22 * ay
-                Gbx, Gby = g11 * bx + g12 * by, g12 * bx + g22 * by
                 inv = c[k, i, j] / J
-                F = (ax * Gax + ay * Gay + bx * Gbx + by * Gby) * inv
+                F = N * inv
                 total += F
                 # dF/da = 2 c G a / J - (F / J) dJ/da with dJ/da = (b_y, -b_x), dJ/db = (-a_y, a_x).
                 q = F / J
@@ -78,12 +80,8 @@ def node_hessians(P, c, g, vol, has_vol, top, right, roles, H):  # pragma: no co
     for i in range(P.shape[0] - 1):
         for j in range(P.shape[1] - 1):
             for k in range(4):
-                ax, ay, bx, by = _edges(P, i, j, top[k], right[k])
-                J = ax * by - ay * bx
+                ax, ay, bx, by, J, Gax, Gay, Gbx, Gby, N = _triangle(P, g, i, j, k, top, right)
                 g11, g12, g22 = g[k, 0, i, j], g[k, 1, i, j], g[k, 2, i, j]
-                Gax, Gay = g11 * ax + g12 * ay, g12 * ax + g22 * ay
-                Gbx, Gby = g11 * bx + g12 * by, g12 * bx + g22 * by
-                N = ax * Gax + ay * Gay + bx * Gbx + by * Gby
                 invJ = 1.0 / J
                 cJ = c[k, i, j] * invJ
                 cJ2 = cJ * invJ
